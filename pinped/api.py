@@ -1,0 +1,86 @@
+"""solve(problem) -> Solution: transcription, initial guess, solver, packaging of the result."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .errors import ProblemError, SolverError
+from .guess import straight_line_guess
+from .solution import Solution
+from .transcription import Transcription
+
+
+def _initial_x(problem, nlp, initial_guess):
+    if initial_guess is None:
+        return straight_line_guess(problem)
+    if isinstance(initial_guess, Solution):
+        from .warmstart import interpolate_solution
+
+        return interpolate_solution(initial_guess, problem)
+    x0 = np.asarray(initial_guess, float).ravel()
+    if x0.shape != (nlp.n,):
+        raise ProblemError(f"initial guess has {x0.size} values, the problem has {nlp.n} unknowns")
+    return x0
+
+
+def solve(problem, solver="newton", initial_guess=None, options=None, callback=None,
+          should_stop=None, nlp=None) -> Solution:
+    """Solve ``problem`` and return a :class:`Solution`.
+
+    solver: ``"newton"`` (pinped's augmented-Lagrangian Newton method; ``options`` a
+    :class:`~pinped.solvers.newton.NewtonOptions`) or ``"ipopt"`` (needs the ``ipopt`` extra).
+    initial_guess: None (straight-line, kinematically consistent), a Solution (warm start,
+    interpolated in time when the node count differs) or a node-major array x0.
+    """
+    t0 = time.perf_counter()
+    nlp = nlp or Transcription(problem)
+    t_setup = time.perf_counter() - t0
+    x0 = _initial_x(problem, nlp, initial_guess)
+    lam0 = lamb0 = None
+    if isinstance(initial_guess, Solution) and initial_guess.nodes == problem.nodes \
+            and len(initial_guess.lam) == nlp.m:
+        lam0, lamb0 = initial_guess.lam, initial_guess.lam_bounds
+    if solver == "newton":
+        from .solvers.newton import NewtonOptions, solve_newton
+
+        res = solve_newton(nlp, x0, lam0, lamb0, options or NewtonOptions(), callback, should_stop)
+    elif solver == "ipopt":
+        from .solvers.ipopt import solve_ipopt
+
+        res = solve_ipopt(nlp, x0, options, callback)
+    else:
+        raise SolverError(f"solver '{solver}': expected 'newton' or 'ipopt'")
+    return package(problem, nlp, res, solver, time.perf_counter() - t0, t_setup)
+
+
+def package(problem, nlp, res, solver, wall, t_setup=0.0) -> Solution:
+    """Build a Solution from a SolverResult."""
+    lay = nlp.layout
+    W = nlp.W(res.x).T  # (N, nw)
+    finite = np.all(np.isfinite(res.x))
+    obj = nlp.objective(res.x) if finite else float("nan")
+    viol = nlp.max_violation(res.x) if finite else float("inf")
+    sol = Solution(
+        problem=problem.name, solver=solver, converged=bool(res.converged), status=res.status,
+        nodes=problem.nodes, iterations=res.iterations, objective=obj, max_constraint_violation=viol,
+        wall_time_s=wall, unknowns=nlp.n + nlp.m + len(nlp.bound_rows()[0]), primal_unknowns=nlp.n,
+        residual_history=res.residual_history, time=nlp.times.copy(), q=W[:, lay.q], v=W[:, lay.v],
+        qdd=W[:, lay.qdd], controls=W[:, lay.u], coordinate_names=list(problem.model.coordinate_names),
+        control_names=[n[2:] for n in lay.names[lay.u]], x=res.x, lam=res.lam, lam_bounds=res.lam_bounds,
+        activation=W[:, lay.a], excitation=W[:, lay.u_muscle], muscle_names=problem.muscle_names,
+        goal_values=nlp.goal_values(res.x) if finite else {}, history=res.history,
+        model_path=str(problem.model.path or ""))
+    sol.extra.update({k: v for k, v in res.info.items()})
+    sol.extra["setup_time_s"] = t_setup
+    sol.extra["convergence_order"] = convergence_order(sol.residual_history)
+    return sol
+
+
+def convergence_order(history, start=1e-1, floor=1e-11):
+    """Orders log|E_{k+1}| / log|E_k| of the last (up to 3) steps with |E_k| <= ``start`` and
+    |E_{k+1}| >= ``floor``; steps that land below the floor are limited by rounding, not by the
+    method, and are left out. None if there is no such step."""
+    orders = [float(np.log(b) / np.log(a)) for a, b in zip(history[:-1], history[1:])
+              if 0 < a <= start and b >= floor]
+    return orders[-3:] if orders else None

@@ -1,0 +1,158 @@
+"""The ``pinped`` command. Errors a user can cause print one line, ``pinped: error: ...``, and exit 2;
+a solve that does not converge writes its files (``converged: false``) and exits 1."""
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import time
+
+import click
+
+from .errors import PinpedError
+
+#: modules that add sub-commands to ``main`` (each owns its commands)
+COMMAND_MODULES = ("pinped.commands.bench", "pinped.commands.play", "pinped.commands.plot",
+                   "pinped.commands.verify", "pinped.commands.sweep")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def main():
+    """pinped: predictive neuromuscular optimal control by second-order direct collocation."""
+
+
+class Interrupt:
+    """SIGINT -> a flag the solver polls between iterations, so Ctrl-C stops cleanly."""
+
+    def __init__(self):
+        self.hit = False
+
+    def __enter__(self):
+        self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, *_):
+        if self.hit:  # second Ctrl-C: give up at once
+            raise KeyboardInterrupt
+        self.hit = True
+        click.echo("\ninterrupt: stopping after this iteration and saving the last iterate", err=True)
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def progress_printer(quiet):
+    """Per-iteration line: iteration, |E|_inf, phi, step, elapsed."""
+    if quiet:
+        return None
+
+    def cb(rec):
+        click.echo(f"  iter {rec['iter']:3d}  |E|inf {rec['E_inf']:9.3e}  phi {rec['phi']:9.3e}  "
+                   f"step {rec['step']:7.4f}  {rec['time_s']:7.2f} s")
+
+    return cb
+
+
+def summary_paragraph(sol) -> str:
+    order = sol.extra.get("convergence_order")
+    o = f"; terminal convergence orders {', '.join(f'{x:.2f}' for x in order)}" if order else ""
+    return (f"{sol.problem}: {'converged' if sol.converged else 'NOT converged'} ({sol.status}). "
+            f"{sol.nodes} nodes, {sol.primal_unknowns} primal / {sol.unknowns} total unknowns, "
+            f"{sol.iterations} iterations, {sol.wall_time_s:.2f} s; objective {sol.objective:.10g}, "
+            f"max constraint violation {sol.max_constraint_violation:.2e}{o}.")
+
+
+def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=None, **build_opts):
+    """Build, solve, summarize and save a ready-made problem; returns the Solution."""
+    from .api import solve
+    from .problems import registry
+    from .solution import Solution
+    from .transcription import Transcription
+
+    entry = registry.get(name)
+    problem = entry.build(**{k: v for k, v in build_opts.items() if v is not None})
+    nlp = Transcription(problem)
+    guess = Solution.load(warm_start) if warm_start else entry.guess(problem)
+    opts = newton
+    if solver == "newton":
+        from .solvers.newton import NewtonOptions
+
+        opts = newton or NewtonOptions()
+        opts.verbose = not quiet
+    with Interrupt() as intr:
+        sol = solve(problem, solver=solver, initial_guess=guess, options=opts,
+                    callback=progress_printer(quiet), should_stop=lambda: intr.hit, nlp=nlp)
+    if entry.summarize:
+        sol.extra.update(entry.summarize(problem, sol))
+    sol.save(out)
+    click.echo(summary_paragraph(sol) + f" Results in {out}/.")
+    return sol
+
+
+@main.command("solve")
+@click.argument("problem")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
+@click.option("--nodes", type=int, default=None, help="number of time nodes")
+@click.option("--solver", type=click.Choice(["newton", "ipopt"]), default="newton", show_default=True)
+@click.option("--quadrature", type=click.Choice(["trapezoid", "simpson"]), default=None,
+              help="cost quadrature (default trapezoid; simpson = eq. 9, odd node count)")
+@click.option("--linear-solver", type=click.Choice(["splu", "banded"]), default="splu", show_default=True)
+@click.option("--tol", type=float, default=1e-9, show_default=True, help="|E|_inf tolerance")
+@click.option("--max-iter", type=int, default=200, show_default=True)
+@click.option("--warm-start", type=click.Path(exists=True, file_okay=False), default=None,
+              help="start from a saved solution (any node count)")
+@click.option("--quiet", is_flag=True, help="no per-iteration lines")
+def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet):
+    """Solve a ready-made PROBLEM (simple-pedaling, pedaling) and write DIR/summary.json,
+    solution.npz, states.sto, controls.sto and CSV copies."""
+    from .solvers.newton import NewtonOptions
+
+    newton = NewtonOptions(tol=tol, max_iter=max_iter, linear_solver=linear_solver)
+    sol = run_solve(problem, out, solver=solver, quiet=quiet, warm_start=warm_start, newton=newton,
+                    nodes=nodes, quadrature=quadrature)
+    sys.exit(0 if sol.converged else 1)
+
+
+@main.group("check")
+def check():
+    """Validate inputs."""
+
+
+@check.command("model")
+@click.argument("file", type=click.Path())
+def check_model(file):
+    """Load FILE and print its bodies, coordinates, loop closures and degrees of freedom."""
+    from .model import load_model
+    from .model.report import model_report
+
+    click.echo(model_report(load_model(file)))
+
+
+def _register():
+    for mod in COMMAND_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name != mod:  # a real missing dependency inside the module: report it
+                raise
+
+
+def entry():
+    """Console entry point: PinpedError -> one line on stderr, exit 2."""
+    _register()
+    t0 = time.perf_counter()
+    try:
+        main(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("pinped: aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as e:
+        e.show()
+        sys.exit(e.exit_code)
+    except PinpedError as e:
+        click.echo(f"pinped: error: {e}", err=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        click.echo(f"pinped: interrupted after {time.perf_counter() - t0:.1f} s", err=True)
+        sys.exit(130)

@@ -1,0 +1,1 @@
+"""Sub-commands of the pinped CLI, one module per command family."""

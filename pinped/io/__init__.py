@@ -1,0 +1,1 @@
+"""Result files: atomic writes, OpenSim storage (.sto) and CSV export."""

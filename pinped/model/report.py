@@ -1,0 +1,33 @@
+"""Human-readable description of a model (``pinped check model``)."""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+def model_report(model) -> str:
+    pm = model.pin
+    lines = [f"model {pm.name} ({model.where})"]
+    bodies = [f for f in pm.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0]
+    lines.append(f"bodies ({len(bodies)}):")
+    for f in bodies:
+        i = f.parentJoint
+        lines.append(f"  {f.name:<16} mass {pm.inertias[i].mass:8.4f} kg  on joint {pm.names[i]} "
+                     f"(parent {pm.names[pm.parents[i]]})")
+    lines.append(f"coordinates ({pm.nq}):")
+    for i, name in enumerate(model.coordinate_names):
+        tag = "independent" if i in model.independent else "dependent"
+        lo, hi = pm.lowerPositionLimit[i], pm.upperPositionLimit[i]
+        rng = f"[{lo:.4g}, {hi:.4g}]" if max(abs(lo), abs(hi)) < 1e9 else "unlimited"
+        lines.append(f"  {name:<16} {tag:<12} range {rng:<22} reference {model.reference_pose[i]: .4f}")
+    lines.append(f"loop closures ({len(model.loops)}), {len(model.plane_axes)} equations each:")
+    for lp in model.loops:
+        lines.append(f"  {lp.name:<16} {lp.link} {lp.xyz} == {lp.to_link} {lp.to_xyz}")
+    g = pm.gravity.linear
+    lines.append(f"gravity {np.array2string(g, precision=3)} m/s^2")
+    lines.append(f"degrees of freedom: {model.dof} ({pm.nq} coordinates - {model.n_closure} closure equations)")
+    if model.muscles:
+        from ..muscles.report import muscle_table
+
+        lines.append(muscle_table(model))
+    return "\n".join(lines)

@@ -1,0 +1,180 @@
+"""The problem-building API: what to optimize on a model over a time interval.
+
+A :class:`Problem` holds a model, the time grid (``duration`` s, ``nodes`` equally spaced nodes),
+actuators (joint torques; the model's muscles), weighted goals, bounds, boundary conditions and
+periodicity. It knows nothing of collocation: :mod:`pinped.transcription` turns it into an NLP.
+
+Variables of one node, by name (see :class:`NodeLayout`):
+``q:<coord>`` (rad or m), ``v:<coord>`` (rad/s), ``qdd:<coord>`` (rad/s^2), ``f:<loop>.<axis>``
+(loop-closure force on ``to_link``, N, world axes), ``a:<muscle>`` activation and ``adot:<muscle>``
+its rate (1/s), ``u:<control>`` controls (torques in N m, excitations in [0, 1]).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ProblemError
+from .goals import Goal
+
+_AXIS_NAMES = "xyz"
+
+
+class NodeLayout:
+    """Names and offsets of the variables of one node, in order: q, v, qdd, f, a, adot, u."""
+
+    def __init__(self, model, torque_names, muscle_names):
+        n = model.nq
+        c = model.coordinate_names
+        self.names = ([f"q:{x}" for x in c] + [f"v:{x}" for x in c] + [f"qdd:{x}" for x in c]
+                      + [f"f:{lp.name}.{_AXIS_NAMES[a]}" for lp in model.loops for a in model.plane_axes]
+                      + [f"a:{m}" for m in muscle_names] + [f"adot:{m}" for m in muscle_names]
+                      + [f"u:{t}" for t in torque_names] + [f"u:{m}" for m in muscle_names])
+        self._index = {nm: i for i, nm in enumerate(self.names)}
+        self.n = n
+        self.nf = model.n_closure
+        self.nm = len(muscle_names)
+        self.nt = len(torque_names)
+        self.q = slice(0, n)
+        self.v = slice(n, 2 * n)
+        self.qdd = slice(2 * n, 3 * n)
+        self.f = slice(3 * n, 3 * n + self.nf)
+        o = 3 * n + self.nf
+        self.a = slice(o, o + self.nm)
+        self.adot = slice(o + self.nm, o + 2 * self.nm)
+        o += 2 * self.nm
+        self.u = slice(o, o + self.nt + self.nm)
+        self.u_torque = slice(o, o + self.nt)
+        self.u_muscle = slice(o + self.nt, o + self.nt + self.nm)
+        self.size = o + self.nt + self.nm
+        self.control_indices = list(range(self.u.start, self.u.stop))
+
+    def index(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise ProblemError(f"no variable named '{name}'; variables of a node: {', '.join(self.names)}") from None
+
+
+@dataclass
+class Torque:
+    """A joint-torque actuator on one coordinate (N m, or N on a prismatic joint)."""
+
+    name: str
+    coordinate: str
+    lower: float
+    upper: float
+
+
+@dataclass
+class Problem:
+    """An optimal-control problem on ``model`` over [0, duration] s with ``nodes`` time nodes.
+
+    ``quadrature`` integrates the cost: ``"trapezoid"`` (default, matches the trapezoidal defects)
+    or ``"simpson"`` (eq. 9 of Kaplan & Heegaard 2001; needs an odd node count).
+    """
+
+    model: object
+    duration: float
+    nodes: int
+    quadrature: str = "trapezoid"
+    name: str = "problem"
+    torques: list = field(default_factory=list)
+    muscles: bool = False
+    goals: list = field(default_factory=list)
+    bounds: dict = field(default_factory=dict)
+    initial_values: dict = field(default_factory=dict)
+    final_values: dict = field(default_factory=dict)
+    periodic_offsets: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (isinstance(self.nodes, (int, np.integer)) and self.nodes >= 3):
+            raise ProblemError(f"nodes = {self.nodes}: need an integer >= 3")
+        if self.quadrature not in ("trapezoid", "simpson"):
+            raise ProblemError(f"quadrature '{self.quadrature}': expected 'trapezoid' or 'simpson'")
+        if self.quadrature == "simpson" and self.nodes % 2 == 0:
+            raise ProblemError(f"Simpson's rule needs an odd node count (an even number of intervals); got nodes = {self.nodes}")
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ProblemError(f"duration = {self.duration}: need a positive number of seconds")
+
+    # --- actuators -------------------------------------------------------------------------
+    def add_torque(self, coordinate, lower=-np.inf, upper=np.inf, name=None) -> str:
+        """Add a torque actuator on ``coordinate`` with bounds [lower, upper]; returns its name."""
+        self.model.coordinate_index(coordinate)
+        name = name or f"tau_{coordinate}"
+        self.torques.append(Torque(name, coordinate, float(lower), float(upper)))
+        self._check_bound(f"u:{name}", lower, upper)
+        return name
+
+    def use_muscles(self):
+        """Actuate with the model's muscles (excitations u in [0, 1], activations as states)."""
+        if not self.model.muscles:
+            raise ProblemError(f"{self.model.where}: the model declares no muscles")
+        self.muscles = True
+
+    @property
+    def muscle_names(self):
+        return [m.name for m in self.model.muscles] if self.muscles else []
+
+    @property
+    def layout(self) -> NodeLayout:
+        return NodeLayout(self.model, [t.name for t in self.torques], self.muscle_names)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.linspace(0.0, self.duration, self.nodes)
+
+    # --- goals and conditions --------------------------------------------------------------
+    def add_goal(self, goal: Goal, weight: float = 1.0):
+        """Add ``weight`` x goal to the cost."""
+        if not isinstance(goal, Goal):
+            raise ProblemError(f"add_goal expects a pinped.goals.Goal, got {type(goal).__name__}")
+        if not np.isfinite(weight):
+            raise ProblemError(f"goal '{goal.name}': weight {weight} is not finite")
+        goal.check(self)
+        self.goals.append((goal, float(weight)))
+        return goal
+
+    def _check_bound(self, name, lower, upper):
+        if np.isnan(lower) or np.isnan(upper) or lower > upper:
+            raise ProblemError(f"bounds on '{name}': lower {lower} > upper {upper} (or NaN)")
+
+    def bound(self, variable, lower=-np.inf, upper=np.inf):
+        """Bound a node variable at every node: lower <= variable <= upper (inequalities)."""
+        self.layout.index(variable)
+        self._check_bound(variable, lower, upper)
+        self.bounds[variable] = (float(lower), float(upper))
+
+    def initial(self, variable, value):
+        """Fix the variable at the first node (equality)."""
+        self.layout.index(variable)
+        self.initial_values[variable] = float(value)
+
+    def final(self, variable, value):
+        """Fix the variable at the last node (equality)."""
+        self.layout.index(variable)
+        self.final_values[variable] = float(value)
+
+    def periodic(self, variables, offsets=None):
+        """Require variable(end) = variable(start) + offset for each named variable."""
+        offsets = offsets or {}
+        for v in variables:
+            self.layout.index(v)
+            self.periodic_offsets[v] = float(offsets.get(v, 0.0))
+
+    def variable_bounds(self):
+        """(lower, upper) arrays of shape (layout.size,) for one node."""
+        lay = self.layout
+        lo = np.full(lay.size, -np.inf)
+        hi = np.full(lay.size, np.inf)
+        for t in self.torques:
+            i = lay.index(f"u:{t.name}")
+            lo[i], hi[i] = t.lower, t.upper
+        for m in self.muscle_names:
+            i = lay.index(f"u:{m}")
+            lo[i], hi[i] = 0.0, 1.0
+        for name, (l, h) in self.bounds.items():
+            i = lay.index(name)
+            lo[i], hi[i] = l, h
+        return lo, hi

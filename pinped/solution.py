@@ -1,0 +1,112 @@
+"""Solution: trajectories, multipliers, status and solver history; save / load.
+
+A failed solve is explicit: ``converged`` is False and ``status`` names the cause and the iteration;
+the files say so too (summary.json ``converged``/``status``), never claiming success.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .io import atomic
+
+
+@dataclass
+class Solution:
+    """Result of a solve. Arrays are node-major: ``q[k]`` is the configuration at ``time[k]``.
+
+    Shapes: time (N,), q/v/qdd (N, n) rad, rad/s, rad/s^2; controls (N, n_u); activation and
+    excitation (N, n_muscles) (empty without muscles); x the raw decision vector (N*nw,),
+    lam (m,) equality multipliers, lam_bounds (p,) bound multipliers (<= 0 when active).
+    """
+
+    problem: str
+    solver: str
+    converged: bool
+    status: str
+    nodes: int
+    iterations: int
+    objective: float
+    max_constraint_violation: float
+    wall_time_s: float
+    unknowns: int
+    primal_unknowns: int
+    residual_history: list
+    time: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    qdd: np.ndarray
+    controls: np.ndarray
+    coordinate_names: list
+    control_names: list
+    x: np.ndarray
+    lam: np.ndarray
+    lam_bounds: np.ndarray
+    activation: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    excitation: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    muscle_names: list = field(default_factory=list)
+    goal_values: dict = field(default_factory=dict)
+    history: list = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+    model_path: str = ""
+
+    def summary(self) -> dict:
+        """The summary.json content."""
+        s = dict(problem=self.problem, solver=self.solver, converged=bool(self.converged),
+                 status=self.status, nodes=int(self.nodes), iterations=int(self.iterations),
+                 residual_history=[float(r) for r in self.residual_history],
+                 unknowns=int(self.unknowns), primal_unknowns=int(self.primal_unknowns),
+                 objective=float(self.objective),
+                 max_constraint_violation=float(self.max_constraint_violation),
+                 wall_time_s=float(self.wall_time_s), goal_values=self.goal_values,
+                 model=self.model_path, history=self.history)
+        s.update(self.extra)
+        return s
+
+    def _crank(self):
+        if "crank" in self.coordinate_names:
+            return {"crank_angle": self.q[:, self.coordinate_names.index("crank")]}
+        return {}
+
+    def save(self, out_dir):
+        """Write summary.json and solution.npz (atomically) plus the OpenSim/CSV exports."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic.write_npz(out / "solution.npz", time=self.time, q=self.q, v=self.v, qdd=self.qdd,
+                         controls=self.controls, activation=self.activation, excitation=self.excitation,
+                         coordinate_names=np.array(self.coordinate_names), control_names=np.array(self.control_names),
+                         muscle_names=np.array(self.muscle_names), x=self.x, lam=self.lam,
+                         lam_bounds=self.lam_bounds, **self._crank())
+        try:
+            from .io.export import write_exports
+        except ImportError:  # exports are optional extras of the io package
+            write_exports = None
+        if write_exports is not None:
+            write_exports(self, out)
+        atomic.write_json(out / "summary.json", self.summary())
+        return out
+
+    @classmethod
+    def load(cls, out_dir) -> "Solution":
+        out = Path(out_dir)
+        try:
+            s = json.loads((out / "summary.json").read_text())
+            z = np.load(out / "solution.npz")
+        except (OSError, ValueError) as e:
+            raise InputError(f"{out}: not a pinped result folder (summary.json / solution.npz: {e})") from None
+        known = {f for f in cls.__dataclass_fields__}
+        extra = {k: v for k, v in s.items() if k not in known and k not in ("model",)}
+        return cls(problem=s["problem"], solver=s["solver"], converged=s["converged"], status=s["status"],
+                   nodes=s["nodes"], iterations=s["iterations"], objective=s["objective"],
+                   max_constraint_violation=s["max_constraint_violation"], wall_time_s=s["wall_time_s"],
+                   unknowns=s["unknowns"], primal_unknowns=s["primal_unknowns"],
+                   residual_history=s["residual_history"], time=z["time"], q=z["q"], v=z["v"], qdd=z["qdd"],
+                   controls=z["controls"], coordinate_names=[str(c) for c in z["coordinate_names"]],
+                   control_names=[str(c) for c in z["control_names"]], x=z["x"], lam=z["lam"],
+                   lam_bounds=z["lam_bounds"], activation=z["activation"], excitation=z["excitation"],
+                   muscle_names=[str(c) for c in z["muscle_names"]], goal_values=s.get("goal_values", {}),
+                   history=s.get("history", []), extra=extra, model_path=s.get("model", ""))

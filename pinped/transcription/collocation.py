@@ -1,0 +1,317 @@
+"""Trapezoidal direct collocation of a :class:`~pinped.problem.Problem` (Kaplan & Heegaard 2001, eq. 5-13).
+
+Decision vector, node by node (all variables of node 0, then node 1, ...): ``x[k*nw + j]`` is
+variable ``layout.names[j]`` at node k (k = 0..N-1, nw = layout.size). The Newton matrix is then
+banded by construction.
+
+Equality constraints c(x) = 0, in this order:
+
+1. per node k (``nc`` rows each, node-major): the multibody residual
+   ``RNEA(q, v, qdd) - B u - Jphi(q)^T f - tau_muscles(q, v, a) = 0`` (n rows), the loop closures
+   at position, velocity and acceleration level ``phi(q) = 0, Jphi v = 0, Jphi qdd + dJphi v = 0``
+   (3 x n_closure rows) and the activation dynamics ``adot - g(u, a) = 0`` (n_muscles rows);
+2. the trapezoidal defects of every interval (eq. 7): for each *independent* coordinate
+   ``q_{k+1} - q_k - h/2 (v_k + v_{k+1})`` and ``v_{k+1} - v_k - h/2 (qdd_k + qdd_{k+1})``, and for
+   each activation ``a_{k+1} - a_k - h/2 (adot_k + adot_{k+1})``. The dependent coordinates follow
+   from the closures at every node, so the count of equations is exact (index-1 form);
+3. boundary conditions: initial, final and periodicity equalities.
+
+All nonlinear terms live in per-node functions, so the Hessian of the Lagrangian is block diagonal.
+Derivatives: RNEA and its Jacobian from Pinocchio's analytic ``computeRNEADerivatives``; the
+contraction lam . d2(RNEA) by central differences of those analytic Jacobians (see
+:func:`rnea_hessian`); every other term (closures, muscles, goals) is a CasADi expression, exact to
+all orders.
+
+Bounds are simple bounds on x, to be handled as inequalities G(x) >= 0 (eq. 10) by the solver.
+Cost: sum_k w_k L(node_k) + phi(node_N-1) with trapezoid weights h(1/2, 1, ..., 1, 1/2) by default or
+Simpson's h/3 (1, 4, 2, ..., 4, 1) (eq. 9, odd N).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import scipy.sparse as sp
+
+from ..errors import ProblemError
+from ..goals import NodeSymbols
+from ..model.kinematics import SymbolicKinematics
+from .nlp import NLP
+
+#: central-difference step for the second derivatives of RNEA (rad, rad/s); error O(h^2)
+RNEA_FD_STEP = 1e-5
+
+
+def quadrature_weights(kind: str, nodes: int, h: float) -> np.ndarray:
+    """Weights w (nodes,) with sum_k w_k L_k approximating the integral of L over the grid."""
+    if kind == "trapezoid":
+        w = np.full(nodes, h)
+        w[[0, -1]] = h / 2
+        return w
+    if nodes % 2 == 0:
+        raise ProblemError(f"Simpson's rule needs an odd node count; got {nodes}")
+    w = np.full(nodes, 2.0)
+    w[1::2] = 4.0
+    w[[0, -1]] = 1.0
+    return w * h / 3
+
+
+def _sym_matrix(M):
+    """Pinocchio fills only the upper triangle of the mass matrix."""
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def rnea_hessian(pm, data, q, v, a, lam, h=RNEA_FD_STEP):
+    """Hessian (3n, 3n) of lam . RNEA(q, v, a) w.r.t. (q, v, a), by central differences of
+    Pinocchio's analytic first derivatives along q (in the tangent space, ``pin.integrate``) and v.
+    RNEA is quadratic in v and linear in a, so the v-v block is exact up to rounding, a-a is 0."""
+    n = pm.nv
+
+    def grad(qq, vv):
+        dq, dv, M = pin.computeRNEADerivatives(pm, data, qq, vv, a)
+        return np.concatenate([lam @ dq, lam @ dv, lam @ _sym_matrix(M)])
+
+    H = np.zeros((3 * n, 3 * n))
+    e = np.zeros(n)
+    for j in range(n):
+        e[j] = h
+        gp = grad(pin.integrate(pm, q, e), v)
+        gm = grad(pin.integrate(pm, q, -e), v)
+        H[:, j] = (gp - gm) / (2 * h)
+        gp = grad(q, v + e)
+        gm = grad(q, v - e)
+        H[:, n + j] = (gp - gm) / (2 * h)
+        e[j] = 0.0
+    H[:, 2 * n:] = H[2 * n:, :].T  # d/da of the q- and v-gradients = d/dq, d/dv of lam.M (symmetry)
+    H[2 * n:, 2 * n:] = 0.0
+    return 0.5 * (H + H.T)
+
+
+class _Pattern:
+    """Union of sparsity patterns of one block; maps each source's nonzeros into the union."""
+
+    def __init__(self):
+        self.index = {}
+
+    def add(self, rows, cols):
+        return np.array([self.index.setdefault((int(r), int(c)), len(self.index)) for r, c in zip(rows, cols)], int)
+
+    def arrays(self):
+        rc = np.array(list(self.index.keys()), int).reshape(-1, 2)
+        return rc[:, 0], rc[:, 1]
+
+
+def _csc_values(dm, nnz):
+    vals = dm.tocsc().data if dm.nnz() else np.zeros(0)
+    if len(vals) != nnz:  # CasADi kept every structural nonzero so far; guard the assumption
+        raise RuntimeError("unexpected sparsity in a CasADi output")
+    return vals
+
+
+class Transcription(NLP):
+    """The NLP of a Problem. Build once; evaluate many times (preallocated patterns)."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        model = problem.model
+        self.model = model
+        self.layout = lay = problem.layout
+        self.N = N = problem.nodes
+        self.nw = nw = lay.size
+        self.n_coord = n = model.nq
+        self.h = h = problem.duration / (N - 1)
+        self.times = problem.times
+        self._pin_data = model.pin.createData()
+
+        # ---- per-node CasADi functions -------------------------------------------------------
+        w = ca.SX.sym("w", nw)
+        t = ca.SX.sym("t")
+        wq = ca.SX.sym("wq")  # quadrature weight of the node
+        wf = ca.SX.sym("wf")  # 1 at the last node, else 0
+        p = ca.vertcat(t, wq, wf)
+        q, v, qdd, f = w[lay.q], w[lay.v], w[lay.qdd], w[lay.f]
+        kin = SymbolicKinematics(model, q)
+        tau = ca.SX.zeros(n)
+        for i, tq in enumerate(problem.torques):
+            tau[model.coordinate_index(tq.coordinate)] += w[lay.u_torque][i]
+        rows = []
+        if model.loops:
+            phi = kin.closure()
+            Jphi = ca.jacobian(phi, q)
+            tau += Jphi.T @ f
+            vel = Jphi @ v
+            acc = ca.jtimes(vel, q, v) + Jphi @ qdd
+            rows = [phi, vel, acc]
+        if problem.muscles:
+            from ..muscles.dynamics import activation_rate, muscle_torques
+
+            tau += muscle_torques(model, kin, q, v, w[lay.a])
+            rows.append(w[lay.adot] - activation_rate(model, w[lay.u_muscle], w[lay.a]))
+        c_cas = ca.vertcat(-tau, *rows)
+        self.nc = nc = c_cas.shape[0]
+        node = NodeSymbols(lay, w, t)
+        L = ca.SX(0)
+        self._goal_funs = []
+        for goal, weight in problem.goals:
+            li, lf = goal.integrand(node), goal.final(node)
+            gi = (wq * li if li is not None else 0) + (wf * lf if lf is not None else 0)
+            L += weight * gi
+            self._goal_funs.append((goal.name, weight, ca.Function(goal.name, [w, p], [gi]).map(N)))
+        lam = ca.SX.sym("lam", nc)
+        sigma = ca.SX.sym("sigma")
+        Jc = ca.jacobian(c_cas, w)
+        Hl = ca.tril(ca.hessian(sigma * L + ca.dot(lam, c_cas), w)[0])
+        self._f_c = ca.Function("c", [w, p], [c_cas]).map(N)
+        self._f_L = ca.Function("L", [w, p], [L, ca.gradient(L, w)]).map(N)
+        self._f_J = ca.Function("J", [w, p], [Jc]).map(N)
+        self._f_H = ca.Function("H", [w, p, sigma, lam], [Hl]).map(N)
+        self._nnz_J = Jc.nnz()
+        self._nnz_H = Hl.nnz()
+
+        tw = quadrature_weights(problem.quadrature, N, h)
+        wfin = np.zeros(N)
+        wfin[-1] = 1.0
+        self.P = np.vstack([self.times, tw, wfin])
+
+        # ---- node-block patterns (CasADi part U Pinocchio dynamics block) --------------------
+        pj = _Pattern()
+        jr, jc_ = Jc.sparsity().get_triplet()
+        self._map_J_cas = pj.add(jr, jc_)
+        dyn_cols = np.r_[lay.q.start:lay.qdd.stop]
+        rr, cc = np.meshgrid(np.arange(n), dyn_cols, indexing="ij")
+        self._map_J_pin = pj.add(rr.ravel(), cc.ravel())
+        bjr, bjc = pj.arrays()
+        ph = _Pattern()
+        hr, hc = Hl.sparsity().get_triplet()
+        self._map_H_cas = ph.add(hr, hc)
+        rr, cc = np.meshgrid(dyn_cols, dyn_cols, indexing="ij")
+        low = rr >= cc
+        self._pin_H_sel = (rr[low] - dyn_cols[0], cc[low] - dyn_cols[0])
+        self._map_H_pin = ph.add(rr[low], cc[low])
+        bhr, bhc = ph.arrays()
+        self._nnzJ_block, self._nnzH_block = len(bjr), len(bhr)
+
+        # ---- linear constraints A x = b ------------------------------------------------------
+        A_rows, A_cols, A_vals, b = [], [], [], []
+
+        def eq(terms, rhs):
+            r = len(b)
+            for col, val in terms:
+                A_rows.append(r)
+                A_cols.append(col)
+                A_vals.append(val)
+            b.append(rhs)
+
+        ind = model.independent
+        dep = set(range(n)) - set(ind)
+        for k in range(N - 1):
+            o0, o1 = k * nw, (k + 1) * nw
+            for i in ind:
+                iq, iv, ia = lay.q.start + i, lay.v.start + i, lay.qdd.start + i
+                eq([(o1 + iq, 1.0), (o0 + iq, -1.0), (o0 + iv, -h / 2), (o1 + iv, -h / 2)], 0.0)
+                eq([(o1 + iv, 1.0), (o0 + iv, -1.0), (o0 + ia, -h / 2), (o1 + ia, -h / 2)], 0.0)
+            for j in range(lay.nm):
+                ia, id_ = lay.a.start + j, lay.adot.start + j
+                eq([(o1 + ia, 1.0), (o0 + ia, -1.0), (o0 + id_, -h / 2), (o1 + id_, -h / 2)], 0.0)
+        self.n_defects = len(b)
+        dep_names = {f"{kind}:{model.coordinate_names[i]}" for i in dep for kind in ("q", "v", "qdd")}
+
+        def check_cond(name, what):
+            if name in dep_names:
+                raise ProblemError(
+                    f"{what} on '{name}': that coordinate is determined by the loop closures; put "
+                    f"conditions on the independent coordinates ({', '.join(model.coordinate_names[i] for i in ind)})")
+            return lay.index(name)
+
+        for name, val in problem.initial_values.items():
+            eq([(check_cond(name, "initial condition"), 1.0)], val)
+        for name, val in problem.final_values.items():
+            eq([((N - 1) * nw + check_cond(name, "final condition"), 1.0)], val)
+        for name, off in problem.periodic_offsets.items():
+            j = check_cond(name, "periodicity")
+            eq([((N - 1) * nw + j, 1.0), (j, -1.0)], off)
+        self.A = sp.csr_matrix((A_vals, (A_rows, A_cols)), shape=(len(b), N * nw))
+        self.b = np.array(b)
+
+        # ---- global NLP description ----------------------------------------------------------
+        self.n = N * nw
+        self.m_nodes = N * nc
+        self.m = self.m_nodes + len(b)
+        lo, hi = problem.variable_bounds()
+        self.x_lb = np.tile(lo, N)
+        self.x_ub = np.tile(hi, N)
+        ko = np.arange(N)[:, None]
+        Acoo = self.A.tocoo()
+        self.jac_rows = np.concatenate([(ko * nc + bjr[None, :]).ravel(), self.m_nodes + Acoo.row])
+        self.jac_cols = np.concatenate([(ko * nw + bjc[None, :]).ravel(), Acoo.col])
+        self._A_vals = Acoo.data
+        self.hess_rows = (ko * nw + bhr[None, :]).ravel()
+        self.hess_cols = (ko * nw + bhc[None, :]).ravel()
+
+    # ---- helpers ------------------------------------------------------------------------------
+    def W(self, x):
+        """Node-major x -> (nw, N) array of node vectors."""
+        return np.asarray(x, float).reshape(self.N, self.nw).T
+
+    def _dyn_parts(self, W):
+        lay = self.layout
+        return W[lay.q], W[lay.v], W[lay.qdd]
+
+    # ---- NLP callbacks --------------------------------------------------------------------------
+    def objective(self, x):
+        L, _ = self._f_L(self.W(x), self.P)
+        return float(np.sum(np.asarray(L)))
+
+    def gradient(self, x):
+        _, g = self._f_L(self.W(x), self.P)
+        return np.asarray(g).T.ravel()
+
+    def constraints(self, x):
+        W = self.W(x)
+        C = np.array(self._f_c(W, self.P))
+        Q, V, A = self._dyn_parts(W)
+        pm, d = self.model.pin, self._pin_data
+        for k in range(self.N):
+            C[: self.n_coord, k] += pin.rnea(pm, d, Q[:, k], V[:, k], A[:, k])
+        return np.concatenate([C.T.ravel(), self.A @ x - self.b])
+
+    def jacobian(self, x):
+        W = self.W(x)
+        vals = np.zeros((self.N, self._nnzJ_block))
+        cas = _csc_values(self._f_J(W, self.P), self._nnz_J * self.N).reshape(self.N, -1)
+        vals[:, self._map_J_cas] += cas
+        Q, V, A = self._dyn_parts(W)
+        pm, d = self.model.pin, self._pin_data
+        for k in range(self.N):
+            dq, dv, M = pin.computeRNEADerivatives(pm, d, Q[:, k], V[:, k], A[:, k])
+            vals[k, self._map_J_pin] += np.hstack([dq, dv, _sym_matrix(M)]).ravel()
+        return np.concatenate([vals.ravel(), self._A_vals])
+
+    def hessian(self, x, lam, sigma=1.0):
+        W = self.W(x)
+        Lam = np.asarray(lam[: self.m_nodes], float).reshape(self.N, self.nc).T
+        vals = np.zeros((self.N, self._nnzH_block))
+        cas = _csc_values(self._f_H(W, self.P, sigma, Lam), self._nnz_H * self.N).reshape(self.N, -1)
+        vals[:, self._map_H_cas] += cas
+        Q, V, A = self._dyn_parts(W)
+        pm, d = self.model.pin, self._pin_data
+        r, c = self._pin_H_sel
+        n = self.n_coord
+        for k in range(self.N):
+            H = rnea_hessian(pm, d, Q[:, k], V[:, k], A[:, k], Lam[:n, k])
+            vals[k, self._map_H_pin] += H[r, c]
+        return vals.ravel()
+
+    # ---- inspection -------------------------------------------------------------------------------
+    def goal_values(self, x):
+        """Value of each goal term (weighted) at x: {name: value}."""
+        W = self.W(x)
+        return {name: float(weight * np.sum(np.asarray(f(W, self.P)))) for name, weight, f in self._goal_funs}
+
+    def variable_name(self, i):
+        """'name@node' of decision variable i."""
+        k, j = divmod(int(i), self.nw)
+        return f"{self.layout.names[j]}@{k}"
+
+    def jacobian_matrix(self, x):
+        return sp.csr_matrix((self.jacobian(x), (self.jac_rows, self.jac_cols)), shape=(self.m, self.n))
