@@ -9,7 +9,9 @@ the crank speed must vary a little, which gives the problem a non-trivial optimu
 Regularization: trapezoidal defects see accelerations only through the sums qdd_k + qdd_{k+1}, so
 an odd-even alternating torque/acceleration pattern leaves the trajectory unchanged. Eq. 25 alone does
 not penalize it, the optimum is then not unique and Newton's matrix is singular along that mode.
-A small effort term REGULARIZATION * integral of tau^2 (about 1% of J*) removes the mode.
+An effort term REGULARIZATION * integral of tau^2 damps the mode. Measured at 101 nodes: with a
+weight of 1e-6 the torque increment changes sign at 63% of the nodes away from the bound (amplitude
+10 N m); with 3e-5, at 8%, and the crank-speed term changes by 0.7% (0.002417 -> 0.002435).
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ from . import model_path
 #: crank torque bound (N m)
 TORQUE_BOUND = 15.0
 #: weight of the torque-effort regularization, 1/(N m)^2 (cost units (rad/s)^2 s per (N m)^2 s)
-REGULARIZATION = 1e-6
+REGULARIZATION = 3e-5
 
 
 def simple_pedaling(nodes=101, cadence_rpm=60.0, torque_bound=TORQUE_BOUND, quadrature="trapezoid",

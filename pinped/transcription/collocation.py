@@ -28,6 +28,8 @@ Simpson's h/3 (1, 4, 2, ..., 4, 1) (eq. 9, odd N).
 """
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
@@ -85,6 +87,12 @@ def rnea_hessian(pm, data, q, v, a, lam, h=RNEA_FD_STEP):
     H[:, 2 * n:] = H[2 * n:, :].T  # d/da of the q- and v-gradients = d/dq, d/dv of lam.M (symmetry)
     H[2 * n:, 2 * n:] = 0.0
     return 0.5 * (H + H.T)
+
+
+def _casadi_name(name):
+    """A valid CasADi function name from a goal name (letters, digits, single underscores)."""
+    s = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_") or "goal"
+    return s if s[0].isalpha() else f"g_{s}"
 
 
 class _Pattern:
@@ -156,7 +164,7 @@ class Transcription(NLP):
             li, lf = goal.integrand(node), goal.final(node)
             gi = (wq * li if li is not None else 0) + (wf * lf if lf is not None else 0)
             L += weight * gi
-            self._goal_funs.append((goal.name, weight, ca.Function(goal.name, [w, p], [gi]).map(N)))
+            self._goal_funs.append((goal.name, weight, ca.Function(_casadi_name(goal.name), [w, p], [gi]).map(N)))
         lam = ca.SX.sym("lam", nc)
         sigma = ca.SX.sym("sigma")
         Jc = ca.jacobian(c_cas, w)

@@ -1,0 +1,1 @@
+"""Benchmarks behind `pinped bench`; speed is measured here, never in tests."""

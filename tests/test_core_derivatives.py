@@ -1,0 +1,132 @@
+"""Every analytic derivative of the core against central finite differences (tests/fd.py)."""
+import numpy as np
+import pinocchio as pin
+import pytest
+import scipy.sparse as sp
+
+from fd import assert_matches_fd
+from pinped.model.kinematics import SymbolicKinematics, closure_function
+from pinped.problems.simple_pedaling import constant_speed_guess, simple_pedaling
+from pinped.solvers.newton import NewtonOptions, _Saddle
+from pinped.transcription import Transcription
+from pinped.transcription.collocation import _sym_matrix, rnea_hessian
+
+import casadi as ca
+
+
+def test_symbolic_kinematics_matches_pinocchio(simple_model):
+    m = simple_model
+    q = ca.SX.sym("q", m.nq)
+    kin = SymbolicKinematics(m, q)
+    rng = np.random.default_rng(0)
+    data = m.pin.createData()
+    for _ in range(5):
+        qv = rng.uniform(-2, 2, m.nq)
+        pin.framesForwardKinematics(m.pin, data, qv)
+        pin.computeJointJacobians(m.pin, data, qv)
+        for link in ("crank", "thigh_r", "shank_l"):
+            fid = m.frame_id(link)
+            p = ca.Function("p", [q], [kin.point(link, [0.1, -0.2, 0.03]), ca.jacobian(kin.point(link, [0.1, -0.2, 0.03]), q)])
+            pv, Jv = (np.asarray(a) for a in p(qv))
+            M = data.oMf[fid]
+            np.testing.assert_allclose(pv.ravel(), M.act(np.array([0.1, -0.2, 0.03])), atol=1e-12)
+            # Pinocchio's frame Jacobian (LOCAL_WORLD_ALIGNED) at the point: linear part + omega x r
+            Jf = pin.getFrameJacobian(m.pin, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            r = M.rotation @ np.array([0.1, -0.2, 0.03])
+            Jpt = Jf[:3] - pin.skew(r) @ Jf[3:]
+            np.testing.assert_allclose(Jv, Jpt, atol=1e-12)
+
+
+def test_closure_jacobian_fd(simple_model):
+    m = simple_model
+    fun = closure_function(m)
+    q = m.reference_pose + 0.1
+    integ = lambda x, dx: pin.integrate(m.pin, x, dx)
+    assert_matches_fd(np.asarray(fun(q)[1]), lambda x: np.asarray(fun(x)[0]).ravel(), q, integrate=integ,
+                      what="closure Jacobian")
+
+
+def test_rnea_jacobian_and_hessian_fd(simple_model):
+    m = simple_model
+    pm, data = m.pin, m.pin.createData()
+    rng = np.random.default_rng(1)
+    q, v, a = rng.normal(size=(3, m.nq))
+    lam = rng.normal(size=m.nq)
+    z = np.concatenate([q, v, a])
+    n = m.nq
+
+    def split(zz):
+        return zz[:n], zz[n:2 * n], zz[2 * n:]
+
+    def integ(zz, dz):
+        qq, vv, aa = split(zz)
+        return np.concatenate([pin.integrate(pm, qq, dz[:n]), vv + dz[n:2 * n], aa + dz[2 * n:]])
+
+    dq, dv, M = pin.computeRNEADerivatives(pm, data, q, v, a)
+    J = np.hstack([dq, dv, _sym_matrix(M)])
+    assert_matches_fd(J, lambda zz: pin.rnea(pm, data, *split(zz)), z, integrate=integ, what="RNEA Jacobian")
+
+    def grad(zz):
+        d1, d2, MM = pin.computeRNEADerivatives(pm, data, *split(zz))
+        return np.concatenate([lam @ d1, lam @ d2, lam @ _sym_matrix(MM)])
+
+    H = rnea_hessian(pm, data, q, v, a, lam)
+    err = assert_matches_fd(H, grad, z, h=1e-5, integrate=integ, what="RNEA Hessian")
+    assert err < 1e-6
+
+
+@pytest.fixture(scope="module")
+def small_nlp():
+    p = simple_pedaling(nodes=5)
+    nlp = Transcription(p)
+    x = constant_speed_guess(p) + 0.01 * np.random.default_rng(0).standard_normal(nlp.n)
+    return nlp, x
+
+
+def test_cost_gradient_fd(small_nlp):
+    nlp, x = small_nlp
+    assert_matches_fd(nlp.gradient(x)[None, :], lambda z: nlp.objective(z), x, what="cost gradient")
+
+
+def test_constraint_jacobian_fd(small_nlp):
+    nlp, x = small_nlp
+    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
+    assert_matches_fd(J, nlp.constraints, x, what="constraint Jacobian (dynamics, closures, defects)")
+
+
+def test_lagrangian_hessian_fd(small_nlp):
+    nlp, x = small_nlp
+    lam = np.random.default_rng(2).standard_normal(nlp.m)
+    H = sp.coo_matrix((nlp.hessian(x, lam, 0.7), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
+    H = H + np.tril(H, -1).T
+
+    def grad_lag(z):
+        J = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
+        return 0.7 * nlp.gradient(z) + J.T @ lam
+
+    assert_matches_fd(H, grad_lag, x, h=1e-5, what="Hessian of the Lagrangian")
+
+
+def test_saddle_gradient_and_newton_matrix_fd(small_nlp):
+    """E (eq. 17) is the gradient of Lambda (eq. 14); the Newton matrix (eq. 19) is dE/dX."""
+    nlp, x = small_nlp
+    o = NewtonOptions(r_z=0.5, r_u=2.0, verbose=False)
+    S = _Saddle(nlp, o)
+    rng = np.random.default_rng(3)
+    lz = rng.standard_normal(nlp.m)
+    G = S.bs * (x[S.bk] - S.bb)
+    # multipliers clearly on one side of each kink so the piecewise-smooth E is differentiable here
+    lu = np.where(rng.random(S.p) < 0.5, -5.0 - 2 * np.abs(G) * o.r_u, 5.0 + 2 * np.abs(G) * o.r_u)
+    X = np.concatenate([x, lz, lu])
+
+    def Lam(XX):
+        xx, l1, l2 = S.split(XX)
+        c = nlp.constraints(xx)
+        GG = S.bs * (xx[S.bk] - S.bb)
+        return (nlp.objective(xx) + l1 @ c + 0.5 * o.r_z * c @ c - l2 @ l2 / (2 * o.r_u)
+                + np.sum(np.minimum(0.0, l2 + o.r_u * GG) ** 2) / (2 * o.r_u))
+
+    E, ev = S.evaluate(X)
+    assert_matches_fd(E[None, :], Lam, X, h=1e-5, what="E = grad Lambda")
+    K = S.matrix(ev).toarray()
+    assert_matches_fd(K, lambda XX: S.evaluate(XX)[0], X, h=1e-6, what="Newton matrix")

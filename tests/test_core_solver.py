@@ -1,0 +1,121 @@
+"""The Newton solver on problems with known optima, and the simplified pedaling solve."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pinped import goals
+from pinped.api import convergence_order, solve
+from pinped.problem import Problem
+from pinped.problems.simple_pedaling import constant_speed_guess, simple_pedaling
+from pinped.solvers.newton import NewtonOptions
+
+QUIET = NewtonOptions(verbose=False)
+
+
+def test_velocity_transfer_exact_optimum(di_model):
+    """min int u^2, v(0)=0 -> v(T)=V: u* = V/T, J* = V^2/T; trapezoidal collocation is exact here."""
+    T, V = 2.0, 3.0
+    p = Problem(di_model, T, 21)
+    p.add_torque("slider")
+    p.add_goal(goals.Effort())
+    for name, val in (("q:slider", 0.0), ("v:slider", 0.0)):
+        p.initial(name, val)
+    p.final("v:slider", V)
+    sol = solve(p, options=QUIET)
+    assert sol.converged
+    assert sol.objective == pytest.approx(V ** 2 / T, rel=1e-9)
+    np.testing.assert_allclose(sol.controls[:, 0], V / T, atol=1e-8)
+
+
+def test_rest_to_rest_transfer_converges_to_continuous_optimum(di_model):
+    """x: 0 -> 1 at rest, T = 1: u* = 6 - 12 t, J* = 12; the discrete optimum is O(h^2) away."""
+    errs = []
+    for N in (51, 101):
+        p = Problem(di_model, 1.0, N)
+        p.add_torque("slider")
+        p.add_goal(goals.Effort())
+        for name, val in (("q:slider", 0.0), ("v:slider", 0.0)):
+            p.initial(name, val)
+        p.final("q:slider", 1.0)
+        p.final("v:slider", 0.0)
+        sol = solve(p, options=QUIET)
+        assert sol.converged and sol.max_constraint_violation < 1e-10
+        errs.append(abs(sol.objective - 12.0))
+        err = sol.controls[:, 0] - (6 - 12 * sol.time)
+        assert np.max(np.abs(err[1:-1])) < 30.0 / N ** 2  # O(h^2) inside
+        assert np.max(np.abs(err[[0, -1]])) < 6.0 / N  # O(h) at the two end nodes (half weights)
+    assert errs[1] < 1e-2 and errs[0] / errs[1] == pytest.approx(4.0, rel=0.1)  # second order
+
+
+def test_active_control_bound_known_optimum(di_model):
+    """min int (u - t)^2 with u <= 0.5 on [0, 1]: u*_k = min(t_k, 0.5) node by node, and J* is the
+    quadrature of (t - 0.5)_+^2 (continuous value 1/24)."""
+    N = 101
+    p = Problem(di_model, 1.0, N)
+    p.add_torque("slider", upper=0.5)
+    p.add_goal(goals.Track("u:tau_slider", lambda t: t))
+    p.initial("q:slider", 0.0)
+    p.initial("v:slider", 0.0)
+    sol = solve(p, options=QUIET)
+    assert sol.converged
+    t = sol.time
+    np.testing.assert_allclose(sol.controls[:, 0], np.minimum(t, 0.5), atol=1e-8)
+    w = np.full(N, t[1]); w[[0, -1]] /= 2
+    assert sol.objective == pytest.approx(np.sum(w * np.maximum(t - 0.5, 0) ** 2), rel=1e-8)
+    assert sol.objective == pytest.approx(1 / 24, rel=1e-3)
+    assert np.all(sol.lam_bounds <= 1e-12)  # sign convention: -lam is the KKT multiplier
+
+
+@pytest.mark.parametrize("nodes", [21, 101])
+def test_simple_pedaling_converges_quadratically(nodes):
+    p = simple_pedaling(nodes=nodes)
+    sol = solve(p, initial_guess=constant_speed_guess(p), options=QUIET)
+    assert sol.converged, sol.status
+    assert sol.max_constraint_violation <= 1e-8
+    rpm = sol.v[:, 0] * 60 / (2 * np.pi)
+    assert np.all(np.abs(rpm - 60) < 3.0)  # documented band: 60 +- 3 rpm
+    orders = convergence_order(sol.residual_history)
+    assert orders and orders[-1] >= 1.8, sol.residual_history
+    # the torque bound is active somewhere and respected everywhere (within the tolerance)
+    tau = sol.controls[:, 0]
+    assert np.max(np.abs(tau)) == pytest.approx(15.0, abs=1e-8)
+
+
+def test_simple_pedaling_no_odd_even_oscillation():
+    p = simple_pedaling(nodes=101)
+    sol = solve(p, initial_guess=constant_speed_guess(p), options=QUIET)
+    u = sol.controls[:, 0]
+    du = np.diff(u)
+    flips = np.sign(du[1:]) != np.sign(du[:-1])  # at interior nodes 1..N-2
+    active = np.flatnonzero(np.abs(u) > 15.0 - 1e-6)
+    far = np.min(np.abs(np.arange(1, len(u) - 1)[:, None] - active[None, :]), axis=1) > 8
+    assert np.mean(flips[far]) < 0.15  # away from the kinks where the bound switches on and off
+
+
+def test_simpson_rule_weights_and_odd_nodes(di_model):
+    from pinped.errors import ProblemError
+    from pinped.transcription.collocation import quadrature_weights
+
+    w = quadrature_weights("simpson", 5, 0.5)
+    np.testing.assert_allclose(w, np.array([1, 4, 2, 4, 1]) * 0.5 / 3)
+    t = np.linspace(0, 2, 5)
+    assert np.sum(w * t ** 3) == pytest.approx(4.0)  # exact for cubics
+    with pytest.raises(ProblemError, match="odd node count"):
+        Problem(di_model, 1.0, 20, quadrature="simpson")
+
+
+def test_cli_solve_writes_summary(tmp_path):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "pinped", "solve", "simple-pedaling", "--nodes", "21",
+                        "--out", str(out), "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("problem", "solver", "converged", "status", "nodes", "iterations", "residual_history",
+                "unknowns", "primal_unknowns", "objective", "max_constraint_violation", "wall_time_s"):
+        assert key in s
+    assert s["converged"] is True and s["nodes"] == 21 and len(s["residual_history"]) == s["iterations"] + 1
+    z = np.load(out / "solution.npz")
+    assert z["q"].shape == (21, 5) and list(z["control_names"]) == ["tau_crank"]
