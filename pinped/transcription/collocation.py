@@ -58,15 +58,28 @@ def quadrature_weights(kind: str, nodes: int, h: float) -> np.ndarray:
     return w * h / 3
 
 
+_UPPER = {}
+
+
 def _sym_matrix(M):
-    """Pinocchio fills only the upper triangle of the mass matrix."""
-    return np.triu(M) + np.triu(M, 1).T
+    """Pinocchio fills only the upper triangle of the mass matrix: mirror it."""
+    n = M.shape[0]
+    mask = _UPPER.get(n)
+    if mask is None:
+        mask = _UPPER[n] = np.triu(np.ones((n, n), bool))
+    return np.where(mask, M, M.T)
 
 
 def rnea_hessian(pm, data, q, v, a, lam, h=RNEA_FD_STEP):
-    """Hessian (3n, 3n) of lam . RNEA(q, v, a) w.r.t. (q, v, a), by central differences of
-    Pinocchio's analytic first derivatives along q (in the tangent space, ``pin.integrate``) and v.
-    RNEA is quadratic in v and linear in a, so the v-v block is exact up to rounding, a-a is 0."""
+    """Hessian (3n, 3n) of lam . RNEA(q, v, a) w.r.t. (q, v, a), from Pinocchio's analytic first
+    derivatives g = lam . d(RNEA)/d(q, v, a):
+
+    - columns along q: central differences of g (tangent space, ``pin.integrate``), error O(h^2);
+    - the v-v block: RNEA is quadratic in v, so lam . dRNEA/dv is linear in v and a one-sided
+      difference is exact up to rounding;
+    - blocks with a: RNEA is linear in a (a-a block 0) and the a-q block follows by symmetry.
+    3n + 1 calls of ``computeRNEADerivatives``.
+    """
     n = pm.nv
 
     def grad(qq, vv):
@@ -75,16 +88,14 @@ def rnea_hessian(pm, data, q, v, a, lam, h=RNEA_FD_STEP):
 
     H = np.zeros((3 * n, 3 * n))
     e = np.zeros(n)
+    g0 = grad(q, v)[n:2 * n]
     for j in range(n):
         e[j] = h
-        gp = grad(pin.integrate(pm, q, e), v)
-        gm = grad(pin.integrate(pm, q, -e), v)
-        H[:, j] = (gp - gm) / (2 * h)
-        gp = grad(q, v + e)
-        gm = grad(q, v - e)
-        H[:, n + j] = (gp - gm) / (2 * h)
+        H[:, j] = (grad(pin.integrate(pm, q, e), v) - grad(pin.integrate(pm, q, -e), v)) / (2 * h)
+        H[n:2 * n, n + j] = (grad(q, v + e)[n:2 * n] - g0) / h
         e[j] = 0.0
-    H[:, 2 * n:] = H[2 * n:, :].T  # d/da of the q- and v-gradients = d/dq, d/dv of lam.M (symmetry)
+    H[:n, n:2 * n] = H[n:2 * n, :n].T
+    H[:2 * n, 2 * n:] = H[2 * n:, :2 * n].T
     H[2 * n:, 2 * n:] = 0.0
     return 0.5 * (H + H.T)
 
