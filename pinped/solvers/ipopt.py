@@ -165,5 +165,5 @@ def newton_residual(nlp, x, lam, lam_bounds) -> float:
     X = np.concatenate([x, lam, lam_bounds])
     if not np.all(np.isfinite(X)):
         return float("nan")
-    E, _ = _Saddle(nlp, NewtonOptions(verbose=False)).evaluate(X)
+    E, _ = _Saddle(nlp, NewtonOptions(r_z=0.0, r_u=1.0, verbose=False)).evaluate(X)
     return float(np.max(np.abs(E))) if len(E) else 0.0

@@ -1,0 +1,247 @@
+"""``pinped bench solvers``: pinped's Newton solver and IPOPT on the same NLP, in the same process,
+from the same initial guess, with comparable stopping tolerances (see :mod:`pinped.solvers.ipopt`).
+
+Runs, for a registry problem: ``pinped`` (Newton, |E|_inf <= tol), ``ipopt`` (tol,
+constr_viol_tol, dual_inf_tol and compl_inf_tol all = tol) and ``ipopt-strict`` (the same with
+compl_inf_tol = tol * clip(z_min, 1e-6, 1), z_min the smallest multiplier of a strongly active
+bound in the ``ipopt`` run: IPOPT's complementarity is z*slack while pinped's |E| bounds the slack
+itself, so only then does IPOPT's stop imply pinped's). Each solver runs ``repeat`` times, the runs
+interleaved; wall_s is the fastest run. The time inside the shared NLP callbacks is measured
+separately from each solver's own time (linear algebra, assembly, line search). Writes
+DIR/solvers.csv and DIR/profile_pinped.txt (cProfile of one more pinped run).
+"""
+from __future__ import annotations
+
+import cProfile
+import csv
+import io
+import pstats
+import time
+
+import click
+import numpy as np
+
+from ..commands.bench import bench
+from ..errors import InputError
+from ..io import atomic
+
+CALLBACKS = ("objective", "gradient", "constraints", "jacobian", "hessian")
+CSV_COLUMNS = ("solver", "iterations", "wall_s", "wall_median_s", "time_per_iter_s", "callbacks_s",
+               "callbacks_per_iter_s", "solver_own_s", "solver_own_per_iter_s", "objective",
+               "max_constraint_violation", "E_inf_pinped", "converged", "status")
+
+
+class TimedNLP:
+    """Proxy of an NLP that accumulates the wall time of its value callbacks (shared by both
+    solvers); everything else is passed through."""
+
+    def __init__(self, nlp):
+        self._nlp = nlp
+        self.seconds = 0.0
+
+    def __getattr__(self, name):
+        return getattr(self._nlp, name)
+
+    def _timed(self, name, *args):
+        t = time.perf_counter()
+        out = getattr(self._nlp, name)(*args)
+        self.seconds += time.perf_counter() - t
+        return out
+
+    def objective(self, x):
+        return self._timed("objective", x)
+
+    def gradient(self, x):
+        return self._timed("gradient", x)
+
+    def constraints(self, x):
+        return self._timed("constraints", x)
+
+    def jacobian(self, x):
+        return self._timed("jacobian", x)
+
+    def hessian(self, x, lam, sigma=1.0):
+        return self._timed("hessian", x, lam, sigma)
+
+
+def _load(problem, nodes):
+    from ..problems import registry
+
+    try:
+        entry = registry.get(problem)
+    except ModuleNotFoundError as e:
+        raise InputError(f"problem '{problem}' is not available in this installation ({e})") from None
+    return entry, entry.build(**({"nodes": nodes} if nodes else {}))
+
+
+def strict_compl_tol(nlp, res, tol) -> float:
+    """compl_inf_tol making IPOPT's z*slack <= it imply slack <= tol on the strongly active bounds
+    (z > slack) of ``res``: tol * clip(min z, 1e-6, 1)."""
+    k, s, b = nlp.bound_rows()
+    z, slack = -res.lam_bounds, s * (res.x[k] - b)
+    act = z > slack
+    zmin = float(np.min(z[act])) if np.any(act) else 1.0
+    return tol * float(np.clip(zmin, 1e-6, 1.0))
+
+
+def _run(name, nlp, x0, tol, max_iter, ipopt_opts):
+    from ..solvers.ipopt import newton_residual, solve_ipopt
+    from ..solvers.newton import NewtonOptions, solve_newton
+
+    timed = TimedNLP(nlp)
+    t0 = time.perf_counter()
+    if name == "pinped":
+        res = solve_newton(timed, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
+    else:
+        res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts})
+    wall = time.perf_counter() - t0
+    return res, wall, timed.seconds, newton_residual(nlp, res.x, res.lam, res.lam_bounds)
+
+
+def _row(name, nlp, runs):
+    res, _, cbs, e_inf = min(runs, key=lambda r: r[1])
+    walls = [r[1] for r in runs]
+    it = max(res.iterations, 1)
+    wall = min(walls)
+    return dict(solver=name, iterations=res.iterations, wall_s=wall, wall_median_s=float(np.median(walls)),
+                time_per_iter_s=wall / it, callbacks_s=cbs, callbacks_per_iter_s=cbs / it,
+                solver_own_s=wall - cbs, solver_own_per_iter_s=(wall - cbs) / it,
+                objective=nlp.objective(res.x), max_constraint_violation=nlp.max_violation(res.x),
+                E_inf_pinped=e_inf, converged=bool(res.converged), status=res.status)
+
+
+def trajectory_differences(nlp, xa, xb) -> dict:
+    """max |xa - xb| per variable kind (the prefix of the layout names: q, v, qdd, u, f, ...)."""
+    names = nlp.layout.names
+    D = np.abs(nlp.W(xa) - nlp.W(xb)).max(axis=1)
+    out = {}
+    for name, d in zip(names, D):
+        kind = name.split(":")[0]
+        out[kind] = max(out.get(kind, 0.0), float(d))
+    return out
+
+
+def profile_newton(nlp, x0, tol, max_iter, top=25) -> str:
+    """cProfile of one Newton solve: the split callbacks / Newton linear algebra / rest, then the
+    top functions by own time and by cumulative time."""
+    from ..solvers.newton import NewtonOptions, solve_newton
+
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    res = solve_newton(nlp, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
+    prof.disable()
+    wall = time.perf_counter() - t0
+    st = pstats.Stats(prof)
+
+    def cum(path_end, func):
+        return sum(v[3] for (f, _, fn), v in st.stats.items() if f.endswith(path_end) and fn == func)
+
+    cb = {c: cum("transcription/collocation.py", c) for c in CALLBACKS}
+    lin = cum("solvers/linalg.py", "solve")
+    assembly = cum("solvers/newton.py", "matrix") - cb["hessian"]
+    e_eval = cum("solvers/newton.py", "evaluate") - cb["constraints"] - cb["jacobian"] - cb["gradient"]
+    total = cum("solvers/newton.py", "solve_newton")
+    lines = [f"pinped Newton solve under cProfile: {res.iterations} iterations, {total:.3f} s profiled "
+             f"({wall:.3f} s wall with profiling overhead), {res.status}", "",
+             "where the time goes (cumulative seconds, share of the profiled solve):"]
+    parts = [(f"NLP callback {c}", cb[c]) for c in CALLBACKS] + [
+        ("Newton linear solve (RCM permutation + SuperLU factor/solve)", lin),
+        ("Newton matrix assembly (scipy.sparse, excluding the Hessian callback)", assembly),
+        ("E evaluation outside the callbacks", e_eval)]
+    parts.append(("rest (line search bookkeeping, set-up)", total - sum(p[1] for p in parts)))
+    for label, sec in parts:
+        lines.append(f"  {label:<72s} {sec:8.3f} s  {100 * sec / total:5.1f} %")
+    for key, title in (("tottime", "own time"), ("cumulative", "cumulative time")):
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats(key).print_stats(top)
+        lines += ["", f"---- top {top} functions by {title} ----", buf.getvalue().split("\n", 4)[-1].rstrip()]
+    return "\n".join(lines) + "\n"
+
+
+def _parse_options(pairs):
+    opts = {}
+    for pair in pairs:
+        key, sep, val = pair.partition("=")
+        if not sep or not key:
+            raise InputError(f"--ipopt-option '{pair}': expected KEY=VALUE, e.g. mu_strategy=adaptive")
+        for conv in (int, float):
+            try:
+                opts[key] = conv(val)
+                break
+            except ValueError:
+                pass
+        else:
+            opts[key] = val
+    return opts
+
+
+def _csv(rows) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=print):
+    """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows."""
+    from ..solvers.ipopt import _cyipopt
+    from ..transcription import Transcription
+
+    _cyipopt()  # fail early when IPOPT is missing
+    ipopt_opts = dict(ipopt_opts or {})
+    entry, prob = _load(problem, nodes)
+    nlp = Transcription(prob)
+    x0 = np.asarray(entry.guess(prob), float)
+    for c in CALLBACKS[:-1]:  # warm up every callback once, outside the timings
+        getattr(nlp, c)(x0)
+    nlp.hessian(x0, np.zeros(nlp.m), 1.0)
+    runs = {"pinped": [], "ipopt": [], "ipopt-strict": []}
+    strict = None
+    for _ in range(max(repeat, 1)):
+        runs["pinped"].append(_run("pinped", nlp, x0, tol, max_iter, {}))
+        runs["ipopt"].append(_run("ipopt", nlp, x0, tol, max_iter, ipopt_opts))
+        if strict is None:
+            strict = {"compl_inf_tol": strict_compl_tol(nlp, runs["ipopt"][0][0], tol), **ipopt_opts}
+        runs["ipopt-strict"].append(_run("ipopt", nlp, x0, tol, max_iter, strict))
+    rows = [_row(name, nlp, r) for name, r in runs.items()]
+    atomic.write_text(f"{out}/solvers.csv", _csv(rows))
+    atomic.write_text(f"{out}/profile_pinped.txt", profile_newton(nlp, x0, tol, max_iter))
+
+    p = rows[0]
+    echo(f"{problem}, {prob.nodes} nodes: {nlp.n} primal unknowns, {nlp.m} constraints, "
+         f"{len(nlp.bound_rows()[0])} bounds; tol {tol:g} (ipopt-strict: compl_inf_tol "
+         f"{strict['compl_inf_tol']:.1e}); fastest of {max(repeat, 1)} interleaved runs")
+    echo(f"{'solver':<13s}{'iters':>6s}{'wall s':>9s}{'s/iter':>9s}{'callbk s':>10s}{'own s':>9s}"
+         f"{'objective':>19s}{'max viol':>10s}{'|E| ours':>10s}  converged")
+    for r in rows:
+        echo(f"{r['solver']:<13s}{r['iterations']:>6d}{r['wall_s']:>9.3f}{r['time_per_iter_s']:>9.4f}"
+             f"{r['callbacks_s']:>10.3f}{r['solver_own_s']:>9.3f}{r['objective']:>19.12g}"
+             f"{r['max_constraint_violation']:>10.1e}{r['E_inf_pinped']:>10.1e}  {r['converged']}")
+    for r, (name, rr) in zip(rows[1:], list(runs.items())[1:]):
+        rel = abs(r["objective"] - p["objective"]) / max(abs(p["objective"]), 1e-300)
+        diffs = trajectory_differences(nlp, rr[0][0].x, runs["pinped"][0][0].x)
+        echo(f"{name}: wall({name})/wall(pinped) = {r['wall_s'] / p['wall_s']:.2f}; objective relative "
+             f"difference {rel:.1e}; max trajectory difference "
+             + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
+    echo(f"Results in {out}/solvers.csv; pinped profile in {out}/profile_pinped.txt.")
+    return rows
+
+
+@bench.command("solvers")
+@click.option("--problem", required=True, help="registry problem: simple-pedaling, pedaling")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
+@click.option("--nodes", type=int, default=None, help="number of time nodes (default: the problem's)")
+@click.option("--tol", type=float, default=1e-9, show_default=True, help="pinped |E|_inf tolerance = IPOPT tolerances")
+@click.option("--max-iter", type=int, default=200, show_default=True)
+@click.option("--repeat", type=int, default=3, show_default=True, help="runs per solver (fastest is reported)")
+@click.option("--ipopt-option", "ipopt_option", multiple=True, metavar="KEY=VALUE",
+              help="extra IPOPT option for both IPOPT runs (repeatable), e.g. mu_strategy=adaptive")
+def solvers_cmd(problem, out, nodes, tol, max_iter, repeat, ipopt_option):
+    """pinped's Newton solver against IPOPT on the same NLP; writes DIR/solvers.csv and
+    DIR/profile_pinped.txt and prints the wall-time ratios."""
+    rows = run_bench(problem, out, nodes, tol, max_iter, repeat, _parse_options(ipopt_option), click.echo)
+    if not all(r["converged"] for r in rows):
+        raise SystemExit(1)
