@@ -1,0 +1,214 @@
+"""Figures of a solution (matplotlib, no display; PNG and PDF).
+
+* :func:`activations_figure`: muscle activations of one leg against crank angle, 3 x 3 like the
+  paper's Fig. 4, with the user's EMG (:mod:`pinped.viz.emg`) overlaid;
+* :func:`tracking_figure`: crank speed and tracked variables (e.g. pedal angles) with references;
+* :func:`convergence_figure`: |E|_inf per iteration, log scale;
+* :func:`sparsity_figure`: the Newton-matrix pattern before and after reverse Cuthill-McKee.
+
+Angles in degrees, crank speed in rpm. Crank angle: 0 = right pedal at top dead center, forward
+pedaling positive; a left-leg figure uses the left crank angle (right + 180 deg).
+"""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..errors import InputError
+from ..io import atomic
+from .emg import Emg, leg_muscles
+
+FORMATS = ("png", "pdf")
+DPI = 150
+
+
+def save_figure(fig: Figure, base) -> list:
+    """Write ``base.png`` and ``base.pdf`` atomically; returns the two paths."""
+    from pathlib import Path
+
+    paths = []
+    for fmt in FORMATS:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=DPI)
+        path = Path(f"{base}.{fmt}")
+        atomic.write_bytes(path, buf.getvalue())
+        paths.append(path)
+    return paths
+
+
+def crank_angle_deg(solution, side="r"):
+    """Crank angle (N,) in degrees (unwrapped), or None without a ``crank`` coordinate."""
+    if "crank" not in solution.coordinate_names:
+        return None
+    a = np.degrees(solution.q[:, solution.coordinate_names.index("crank")])
+    return a + 180.0 if side == "l" else a
+
+
+def _wrapped(angle, y):
+    """(angle wrapped to [0, 360), y) for plotting: at each wrap the line runs to the boundary
+    (360 or 0, y interpolated), breaks (NaN) and resumes from the other boundary."""
+    a, y = np.mod(angle, 360.0), np.asarray(y, float)
+    xs, ys = [a[:1]], [y[:1]]
+    for i in range(1, len(a)):
+        d = a[i] - a[i - 1]
+        if abs(d) > 180.0:
+            end, start = (360.0, 0.0) if d < 0 else (0.0, 360.0)
+            f = (end - a[i - 1]) / (a[i] - start + end - a[i - 1])
+            yb = y[i - 1] + f * (y[i] - y[i - 1])
+            xs.append(np.array([end, np.nan, start]))
+            ys.append(np.array([yb, np.nan, yb]))
+        xs.append(a[i:i + 1])
+        ys.append(y[i:i + 1])
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def _periodic(x, *ys):
+    """Samples over [0, 360) extended by one period on each side (so lines cross 0 and 360)."""
+    return [np.concatenate([v[-1:] - 360.0, v, v[:1] + 360.0]) if k == 0 else np.concatenate([v[-1:], v, v[:1]])
+            for k, v in enumerate((x, *ys))]
+
+
+def _burst_spans(ax, bursts):
+    for on, off in bursts:
+        spans = [(on, off)] if off >= on else [(on, 360.0), (0.0, off)]
+        for lo, hi in spans:
+            ax.axvspan(lo, hi, color="0.8", zorder=0, lw=0)
+
+
+def activations_figure(solution, emg: Emg | None = None, side="r") -> Figure:
+    """Activation (0-1) against crank angle of the muscles of one leg (``side`` 'r' or 'l'), one
+    panel per muscle, 3 columns; EMG bursts as grey spans, envelopes as points with +-1 sd bands."""
+    if side not in ("r", "l"):
+        raise InputError(f"side '{side}': expected 'r' or 'l'")
+    muscles = leg_muscles(solution.muscle_names, side)
+    if not muscles:
+        raise InputError(f"{solution.problem}: the solution has no muscle activations for leg '{side}'")
+    angle = crank_angle_deg(solution, side)
+    if angle is None:
+        raise InputError(f"{solution.problem}: the model has no 'crank' coordinate to plot activations against")
+    if emg is not None:
+        shown = {title for _, title in muscles}
+        missing = sorted(emg.labels() - shown)
+        if missing:
+            raise InputError(f"{emg.path}: EMG for {', '.join(missing)}, which the solution's "
+                             f"leg '{side}' does not have (muscles: {', '.join(sorted(shown))})")
+    rows = -(-len(muscles) // 3)
+    fig = Figure(figsize=(10, 2.4 * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, 3, sharex=True, sharey=True, squeeze=False).ravel()
+    for ax, (name, title) in zip(axes, muscles):
+        a_col = solution.activation[:, solution.muscle_names.index(name)]
+        if emg is not None and title in emg.bursts:
+            _burst_spans(ax, emg.bursts[title])
+        if emg is not None and title in emg.envelope:
+            x, y, sd = emg.envelope[title]
+            x, y, *sd = _periodic(x, y, *([] if sd is None else [sd]))
+            sd = sd[0] if sd else None
+            if sd is not None:
+                ax.fill_between(x, y - sd, y + sd, color="0.75", lw=0, zorder=1)
+            ax.plot(x, y, "o", color="0.3", ms=3, zorder=2, label="EMG")
+        x, y = _wrapped(angle, a_col)
+        ax.plot(x, y, color="C3", lw=1.8, zorder=3, label="activation")
+        ax.set_title(title)
+        ax.set_xlim(0, 360)
+        ax.set_ylim(0, 1.05)
+        ax.set_xticks(range(0, 361, 90))
+    for ax in axes[len(muscles):]:
+        ax.set_visible(False)
+    for ax in axes[-3:]:
+        ax.set_xlabel(f"crank angle ({'left' if side == 'l' else 'right'}, deg)")
+    for ax in axes[::3]:
+        ax.set_ylabel("activation")
+    fig.suptitle(f"{solution.problem}: muscle activations, {'left' if side == 'l' else 'right'} leg"
+                 + ("" if emg is None else " (grey: EMG)"))
+    return fig
+
+
+def _variable(solution, name):
+    """Values (N,) of a node variable ``kind:name`` (q, v, qdd, u, a) of the solution."""
+    kind, _, what = name.partition(":")
+    tables = {"q": (solution.q, solution.coordinate_names), "v": (solution.v, solution.coordinate_names),
+              "qdd": (solution.qdd, solution.coordinate_names),
+              "u": (solution.controls, solution.control_names),
+              "a": (solution.activation, solution.muscle_names)}
+    if kind not in tables or what not in tables[kind][1]:
+        raise InputError(f"{solution.problem}: no variable '{name}' in the solution")
+    values, names = tables[kind]
+    return values[:, names.index(what)]
+
+
+def _display(name, values):
+    """(values in display units, axis label) of a node variable."""
+    kind, _, what = name.partition(":")
+    if name == "v:crank":
+        return values * 60.0 / (2 * np.pi), "crank speed (rpm)"
+    if kind in ("q", "v", "qdd"):
+        unit = {"q": "deg", "v": "deg/s", "qdd": "deg/s^2"}[kind]
+        return np.degrees(values), f"{what} {'' if kind == 'q' else kind + ' '}({unit})"
+    return values, f"{kind}:{what}"
+
+
+def tracking_figure(solution, references: dict | None = None) -> Figure:
+    """Crank speed and every variable in ``references`` ({'q:pedal_r': (N,) values at the solution
+    nodes, ...}) against crank angle (or time without a crank): solution solid, reference dashed.
+    Variables without a reference are plotted alone."""
+    references = dict(references or {})
+    names = (["v:crank"] if "crank" in solution.coordinate_names else []) + sorted(
+        n for n in references if n != "v:crank")
+    if not names:
+        raise InputError(f"{solution.problem}: no crank coordinate and no tracked variable to plot")
+    x = crank_angle_deg(solution)
+    xlabel = "crank angle (deg)"
+    if x is None:
+        x, xlabel = solution.time, "time (s)"
+    fig = Figure(figsize=(7, 2.6 * len(names) + 0.5), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False).ravel()
+    for ax, name in zip(axes, names):
+        y, label = _display(name, _variable(solution, name))
+        ax.plot(x, y, color="C0", lw=1.8, label="solution")
+        if name in references:
+            ref = np.broadcast_to(np.asarray(references[name], float), y.shape)
+            ax.plot(x, _display(name, ref)[0], "--", color="k", lw=1.2, label="reference")
+        ax.set_ylabel(label)
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel(xlabel)
+    fig.suptitle(f"{solution.problem}: kinematics against references")
+    return fig
+
+
+def convergence_figure(solution) -> Figure:
+    """|E|_inf (the norm of the saddle-point gradient, eq. 17) per iteration on a log scale."""
+    e = np.asarray(solution.residual_history, float)
+    if e.size == 0:
+        raise InputError(f"{solution.problem}: the solution has no residual history")
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.subplots()
+    ax.semilogy(np.arange(e.size), np.where(e > 0, e, np.nan), "o-", color="C0", ms=4)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel(r"$\|E\|_\infty$")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(f"{solution.problem} ({solution.solver}, {solution.nodes} nodes): "
+                 f"{'converged' if solution.converged else 'NOT converged'}", fontsize="medium")
+    return fig
+
+
+def sparsity_figure(pattern, title="Newton matrix") -> Figure:
+    """Spy plots of a square sparse ``pattern`` in its natural (node-major) order and after reverse
+    Cuthill-McKee, with the half-bandwidths."""
+    import scipy.sparse as sp
+
+    from ..solvers.linalg import bandwidth, rcm_permutation
+
+    P = sp.csr_matrix(pattern)
+    perm = rcm_permutation(P)
+    Q = P[perm][:, perm]
+    fig = Figure(figsize=(10, 5.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    ms = float(np.clip(300.0 / P.shape[0], 0.05, 2.0))
+    for ax, M, name in ((axes[0], P, "natural order"), (axes[1], Q, "reverse Cuthill-McKee")):
+        ax.spy(M, markersize=ms, color="C0", rasterized=True)
+        ax.set_title(f"{name}: half-bandwidth {max(bandwidth(M))}", fontsize="medium")
+    fig.suptitle(f"{title}: {P.shape[0]} x {P.shape[1]}, {P.nnz} structural nonzeros")
+    return fig

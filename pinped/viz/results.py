@@ -1,0 +1,89 @@
+"""What the figures need beyond the saved arrays, recovered from a result folder: the ready-made
+problem that produced it (rebuilt from :mod:`pinped.problems.registry` with the saved node count),
+the references of its goals, and the pattern of its Newton matrix; and ``plot_results``, which
+writes every figure that applies."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .. import goals
+from ..errors import InputError
+from ..solution import Solution
+from . import figures
+from .emg import read_emg
+
+
+def rebuild_problem(solution):
+    """The registry problem named by ``solution.problem`` at ``solution.nodes`` nodes (default
+    options otherwise), or None when the solution does not come from a ready-made problem."""
+    from ..problems import registry
+
+    if solution.problem not in registry.PROBLEMS:
+        return None
+    return registry.get(solution.problem).build(nodes=solution.nodes)
+
+
+def _evaluate(reference, arg):
+    """A goal reference (number, or CasADi-compatible function) evaluated at the values ``arg``."""
+    if not callable(reference):
+        return np.full(len(arg), float(reference))
+    s = ca.SX.sym("s")
+    f = ca.Function("reference", [s], [ca.SX(reference(s))])
+    return np.asarray(f.map(len(arg))(np.asarray(arg, float)[None, :])).ravel()
+
+
+def goal_references(problem, solution) -> dict:
+    """{variable: (N,) reference at the solution nodes} from the problem's TargetSpeed and Track
+    goals (a Track reference is a function of time, or of the goal's ``of`` variable)."""
+    refs = {}
+    for goal, _ in problem.goals:
+        if isinstance(goal, goals.TargetSpeed):
+            refs[f"v:{goal.coordinate}"] = np.full(len(solution.time), goal.value)
+        elif isinstance(goal, goals.Track):
+            arg = solution.time if goal.of is None else figures._variable(solution, goal.of)
+            refs[goal.variable] = _evaluate(goal.reference, arg)
+    return refs
+
+
+def newton_pattern(problem):
+    """The structural pattern of the Newton matrix of ``problem`` as the Newton solver builds it."""
+    from ..solvers.newton import NewtonOptions, _Saddle
+    from ..transcription import Transcription
+
+    return _Saddle(Transcription(problem), NewtonOptions()).pattern()
+
+
+def plot_results(result_dir, out_dir=None, emg=None, side="r") -> tuple:
+    """Write the figures of a result folder into ``out_dir`` (default: the folder itself) as PNG and
+    PDF. Returns (written paths, notes on figures left out and why)."""
+    sol = Solution.load(result_dir)
+    out = Path(out_dir) if out_dir is not None else Path(result_dir)
+    emg_data = read_emg(emg) if emg is not None else None
+    problem = rebuild_problem(sol)
+    written, notes = [], []
+    if sol.muscle_names:
+        written += figures.save_figure(figures.activations_figure(sol, emg_data, side), out / "activations")
+    elif emg_data is not None:
+        raise InputError(f"{emg}: EMG given, but the solution in {result_dir} has no muscles")
+    else:
+        notes.append("activations: the solution has no muscles")
+    refs = goal_references(problem, sol) if problem is not None else {}
+    if "crank" in sol.coordinate_names or refs:
+        written += figures.save_figure(figures.tracking_figure(sol, refs), out / "tracking")
+    else:
+        notes.append("tracking: no crank coordinate and no tracked variable")
+    written += figures.save_figure(figures.convergence_figure(sol), out / "convergence")
+    if problem is None:
+        notes.append(f"sparsity: '{sol.problem}' is not a ready-made problem, so its NLP cannot be rebuilt "
+                     "(use pinped.viz.figures.sparsity_figure from Python)")
+    else:
+        pattern = newton_pattern(problem)
+        if pattern.shape[0] == sol.unknowns:
+            written += figures.save_figure(figures.sparsity_figure(pattern), out / "sparsity")
+        else:
+            notes.append(f"sparsity: the rebuilt '{sol.problem}' has {pattern.shape[0]} unknowns, the "
+                         f"solution {sol.unknowns} (solved with other options)")
+    return written, notes
