@@ -4,11 +4,14 @@ from the same initial guess, with comparable stopping tolerances (see :mod:`pinp
 Runs, for a registry problem: ``pinped`` (Newton, |E|_inf <= tol), ``ipopt`` (tol,
 constr_viol_tol, dual_inf_tol and compl_inf_tol all = tol) and ``ipopt-strict`` (the same with
 compl_inf_tol = tol * clip(z_min, 1e-6, 1), z_min the smallest multiplier of a strongly active
-bound in the ``ipopt`` run: IPOPT's complementarity is z*slack while pinped's |E| bounds the slack
-itself, so only then does IPOPT's stop imply pinped's). Each solver runs ``repeat`` times, the runs
-interleaved; wall_s is the fastest run. The time inside the shared NLP callbacks is measured
-separately from each solver's own time (linear algebra, assembly, line search). Writes
-DIR/solvers.csv and DIR/profile_pinped.txt (cProfile of one more pinped run).
+bound in the ``ipopt`` run). IPOPT's complementarity is z*slack while pinped's |E| bounds the
+slack itself; the strict run makes IPOPT's stop imply slack <= tol on those bounds (weakly active
+bounds, z ~ 0, escape it: the column E_inf_pinped is pinped's |E|_inf at each final point).
+
+Each solver runs ``repeat`` times, the runs interleaved; wall_s is the fastest run (cpu_s: the
+process CPU time of that run, less sensitive to other load on the machine). The time inside the
+shared NLP callbacks is measured apart from each solver's own time (linear algebra, assembly,
+line search). Writes DIR/solvers.csv and DIR/profile_pinped.txt (cProfile of one more pinped run).
 """
 from __future__ import annotations
 
@@ -26,8 +29,8 @@ from ..errors import InputError
 from ..io import atomic
 
 CALLBACKS = ("objective", "gradient", "constraints", "jacobian", "hessian")
-CSV_COLUMNS = ("solver", "iterations", "wall_s", "wall_median_s", "time_per_iter_s", "callbacks_s",
-               "callbacks_per_iter_s", "solver_own_s", "solver_own_per_iter_s", "objective",
+CSV_COLUMNS = ("solver", "iterations", "wall_s", "wall_median_s", "cpu_s", "time_per_iter_s",
+               "callbacks_s", "callbacks_per_iter_s", "solver_own_s", "solver_own_per_iter_s", "objective",
                "max_constraint_violation", "E_inf_pinped", "converged", "status")
 
 
@@ -89,22 +92,22 @@ def _run(name, nlp, x0, tol, max_iter, ipopt_opts):
     from ..solvers.newton import NewtonOptions, solve_newton
 
     timed = TimedNLP(nlp)
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     if name == "pinped":
         res = solve_newton(timed, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
     else:
         res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts})
-    wall = time.perf_counter() - t0
-    return res, wall, timed.seconds, newton_residual(nlp, res.x, res.lam, res.lam_bounds)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return res, wall, timed.seconds, newton_residual(nlp, res.x, res.lam, res.lam_bounds), cpu
 
 
 def _row(name, nlp, runs):
-    res, _, cbs, e_inf = min(runs, key=lambda r: r[1])
+    res, _, cbs, e_inf, cpu = min(runs, key=lambda r: r[1])
     walls = [r[1] for r in runs]
     it = max(res.iterations, 1)
     wall = min(walls)
     return dict(solver=name, iterations=res.iterations, wall_s=wall, wall_median_s=float(np.median(walls)),
-                time_per_iter_s=wall / it, callbacks_s=cbs, callbacks_per_iter_s=cbs / it,
+                cpu_s=cpu, time_per_iter_s=wall / it, callbacks_s=cbs, callbacks_per_iter_s=cbs / it,
                 solver_own_s=wall - cbs, solver_own_per_iter_s=(wall - cbs) / it,
                 objective=nlp.objective(res.x), max_constraint_violation=nlp.max_violation(res.x),
                 E_inf_pinped=e_inf, converged=bool(res.converged), status=res.status)
@@ -223,8 +226,9 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     for r, (name, rr) in zip(rows[1:], list(runs.items())[1:]):
         rel = abs(r["objective"] - p["objective"]) / max(abs(p["objective"]), 1e-300)
         diffs = trajectory_differences(nlp, rr[0][0].x, runs["pinped"][0][0].x)
-        echo(f"{name}: wall({name})/wall(pinped) = {r['wall_s'] / p['wall_s']:.2f}; objective relative "
-             f"difference {rel:.1e}; max trajectory difference "
+        echo(f"{name}: wall({name})/wall(pinped) = {r['wall_s'] / p['wall_s']:.2f} (median "
+             f"{r['wall_median_s'] / p['wall_median_s']:.2f}, CPU {r['cpu_s'] / p['cpu_s']:.2f}); "
+             f"objective relative difference {rel:.1e}; max trajectory difference "
              + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
     echo(f"Results in {out}/solvers.csv; pinped profile in {out}/profile_pinped.txt.")
     return rows
