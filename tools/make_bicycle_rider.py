@@ -294,10 +294,48 @@ def urdf(R: Reference) -> tuple[str, list]:
     return "\n".join(parts), notes
 
 
+def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r") -> dict:
+    """Errors of ``model``'s paths against ``mtu_length_moment_arm_check.csv`` (2D_gait rows):
+    {muscle: dict(length=(n,) m, arms=(n, 3) m (hip, knee, ankle), n_active=(n,))}, model minus
+    OpenSim, on OpenSim's pose grid with hip_<side>, knee_<side>, ankle_<side> set to OpenSim's
+    hip_flexion_r, knee_angle_r, ankle_angle_r (the pelvis frame is the ground's, see above)."""
+    from pinped.muscles.path import path_function
+
+    opensim = {r["muscle"]: f"{LABEL[r['pedal_label']]}_{side}" for r in _rows(ref, "muscles.csv")}
+    names = [m.name for m in model.muscles]
+    cols = [model.coordinate_index(f"{j}_{side}") for j in ("hip", "knee", "ankle")]
+    fun = path_function(model)
+    out = {}
+    for r in _rows(ref, "mtu_length_moment_arm_check.csv"):
+        q = np.array(model.reference_pose, float)
+        q[cols] = np.radians([float(r[c]) for c in ("hip_flexion_r_deg", "knee_angle_r_deg", "ankle_angle_r_deg")])
+        l, Rm = (np.asarray(x) for x in fun(q))
+        i = names.index(opensim[r["muscle"]])
+        e = out.setdefault(opensim[r["muscle"]], {"length": [], "arms": [], "n_active": []})
+        e["length"].append(float(l[i, 0]) - float(r["mtu_length_m"]))
+        e["arms"].append(Rm[i, cols] - [float(r[c]) for c in ("moment_arm_hip_m", "moment_arm_knee_m", "moment_arm_ankle_m")])
+        e["n_active"].append(int(r["n_active_path_points"]))
+    return {k: {kk: np.array(vv) for kk, vv in v.items()} for k, v in out.items()}
+
+
+def comparison_table(errors: dict) -> str:
+    """Markdown table of per-muscle RMS and max errors (mm)."""
+    lines = ["| muscle | RMS length (mm) | max length (mm) | RMS moment arm (mm) (hip, knee, ankle pooled) | "
+             "max moment arm (mm) | RMS hip / knee / ankle (mm) |", "|---|---|---|---|---|---|"]
+    for name, e in errors.items():
+        L, A = 1e3 * e["length"], 1e3 * e["arms"]
+        per = " / ".join(f"{x:.2f}" for x in np.sqrt(np.mean(A ** 2, axis=0)))
+        lines.append(f"| {name} | {np.sqrt(np.mean(L ** 2)):.3f} | {np.max(np.abs(L)):.3f} | "
+                     f"{np.sqrt(np.mean(A ** 2)):.2f} | {np.max(np.abs(A)):.2f} | {per} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference", type=Path, default=REFERENCE)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--validate", action="store_true",
+                    help="also load the written model and print its errors against OpenSim's paths")
     args = ap.parse_args(argv)
     R = Reference(args.reference)
     text, notes = urdf(R)
@@ -310,6 +348,10 @@ def main(argv=None):
     print(f"foot lumped: mass {M:.6g} kg, COM {np.round(C, 7)}, Izz {I[2, 2]:.6g} kg m^2")
     for name, pt, worst in notes:
         print(f"{name} {pt}: degree-{MOVING_DEGREE} polynomial, max knot residual {1e3 * worst:.3f} mm")
+    if args.validate:
+        from pinped.model import load_model
+
+        print(comparison_table(opensim_comparison(load_model(args.out), args.reference)))
 
 
 if __name__ == "__main__":

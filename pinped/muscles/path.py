@@ -8,12 +8,12 @@ the out-of-plane offsets constant). Point kinds (:mod:`pinped.muscles.spec`):
   (used for the quadriceps insertions, which OpenSim gives as splines);
 * smooth via point (replaces OpenSim's conditional points, whose on/off switch makes length and
   moment arm jump): with s(q) = sig((q - lower)/width) sig((upper - q)/width), sig the logistic
-  function (a factor is 1 for an infinite bound), the point used is
-  ``X = (1 - s) M + s P``, P its location and M the midpoint of its two neighbours. With s = 0 the
-  point lies on the chord of its neighbours and the path has the length it has without it; with
-  s = 1 it is OpenSim's path; in between the length rises monotonically (|AX| + |XB| is convex along
-  the segment M-P and minimal at M). Every expression is C-infinity, so Newton sees continuous
-  derivatives of all orders.
+  function (a factor is 1 for an infinite bound), the two segments A-P-B through the via point P
+  count as ``s (|AP| + |PB|) + (1 - s) |AB|``: the length without the point for s = 0, OpenSim's
+  with it for s = 1, C-infinity in between. Neighbours of a via point are never via points, so the
+  contributions of several via points add up. (Blending the point's position instead, from the
+  chord of A and B to P, was tried and rejected: its moment arm deviates by dl/dX (P - M) s', up to
+  12 mm for RF, against Delta s' here, Delta = |AP| + |PB| - |AB|, about 3 mm.)
 
 Moment arm r_j = -dl/dq_j (m, or dimensionless on a prismatic joint): positive when tension produces
 a positive generalized force, as OpenSim's ``computeMomentArm``.
@@ -50,21 +50,24 @@ def _located(kin, p):
 
 
 def path_points(kin, muscle) -> list:
-    """World positions (3,) SX of the points of ``muscle``'s path, via points blended in."""
-    pts = [_located(kin, p) for p in muscle.points]
-    out = list(pts)
-    for k, p in enumerate(muscle.points):
-        if isinstance(p, ViaPoint):
-            s = via_weight(p, kin.q)
-            mid = 0.5 * (pts[k - 1] + pts[k + 1])
-            out[k] = (1 - s) * mid + s * pts[k]
-    return out
+    """World positions (3,) SX of the points of ``muscle``'s path (via points at their location)."""
+    return [_located(kin, p) for p in muscle.points]
 
 
 def mtu_length(kin, muscle) -> ca.SX:
-    """Muscle-tendon length (m): the sum of the segment lengths of the path."""
+    """Muscle-tendon length (m): segment lengths summed, via points blended in (module docstring)."""
     pts = path_points(kin, muscle)
-    return sum(ca.norm_2(pts[i + 1] - pts[i]) for i in range(len(pts) - 1))
+    via = [isinstance(p, ViaPoint) for p in muscle.points]
+    total = ca.SX(0.0)
+    for k in range(len(pts) - 1):
+        if not (via[k] or via[k + 1]):
+            total += ca.norm_2(pts[k + 1] - pts[k])
+    for k, p in enumerate(muscle.points):
+        if via[k]:
+            A, P, B = pts[k - 1], pts[k], pts[k + 1]
+            s = via_weight(p, kin.q)
+            total += s * (ca.norm_2(P - A) + ca.norm_2(B - P)) + (1 - s) * ca.norm_2(B - A)
+    return total
 
 
 def mtu_lengths(model, kin) -> ca.SX:
