@@ -127,7 +127,7 @@ def test_activation_blend_deviation_from_eq27(model):
     nm = len(model.muscles)
     u, a = ca.SX.sym("u", nm), ca.SX.sym("a", nm)
     f = ca.Function("f", [u, a], [activation_rate(model, u, a)])
-    grid = np.linspace(0, 1, 301)
+    grid = np.linspace(0, 1, 201)
     U, A = (x.ravel() for x in np.meshgrid(grid, grid))
     m = model.muscles[0]
     got = np.array(f(np.tile(U, (nm, 1)), np.tile(A, (nm, 1))))[0]

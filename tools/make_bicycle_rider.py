@@ -330,12 +330,56 @@ def comparison_table(errors: dict) -> str:
     return "\n".join(lines)
 
 
+def smoothing_effect(ref: Path = REFERENCE, sharp_width: float = 1e-4) -> str:
+    """Effect of the smooth via points: each right-leg muscle with a via point, swept over its via
+    coordinate (others 0) in 0.1-deg steps, smooth (VIA_WIDTH) minus nearly sharp (``sharp_width``,
+    OpenSim's on/off switch) path; moment arms compared more than 0.01 rad from the switch."""
+    global VIA_WIDTH
+    from pinped.model import load_model
+    from pinped.muscles.path import path_function
+    from pinped.muscles.spec import ViaPoint
+
+    R = Reference(ref)
+    smooth = load_model(None, text=urdf(R)[0])
+    width, VIA_WIDTH = VIA_WIDTH, sharp_width
+    try:
+        sharp = load_model(None, text=urdf(R)[0])
+    finally:
+        VIA_WIDTH = width
+    fs, fh = path_function(smooth), path_function(sharp)
+    lines = ["| muscle | via coordinate, switch (rad) | length jump of the sharp path (mm) | max abs length "
+             "difference (mm) | max abs moment-arm difference (mm) | moment-arm difference > 1 mm within (deg of "
+             "the switch) |", "|---|---|---|---|---|---|"]
+    for i, m in enumerate(smooth.muscles[: len(smooth.muscles) // 2]):
+        for p in (p for p in m.points if isinstance(p, ViaPoint)):
+            sw = p.upper if np.isfinite(p.upper) else p.lower
+            lo, hi = sharp.pin.lowerPositionLimit[p.index], sharp.pin.upperPositionLimit[p.index]
+            grid = np.radians(np.arange(np.degrees(lo), np.degrees(hi) + 1e-9, 0.1))
+            Q = np.zeros((sharp.nq, grid.size))
+            Q[p.index] = grid
+            ls, rs = (np.asarray(x) for x in fs.map(grid.size)(Q))
+            lh, rh = (np.asarray(x) for x in fh.map(grid.size)(Q))
+            dl = 1e3 * np.abs(ls[i] - lh[i])
+            dr = 1e3 * np.abs(rs[i, p.index::sharp.nq] - rh[i, p.index::sharp.nq])
+            away = np.abs(grid - sw) > 0.01
+            big = away & (dr > 1.0)
+            Qj = np.zeros((sharp.nq, 2))
+            Qj[p.index] = (sw - 0.002, sw + 0.002)
+            jump = 1e3 * abs(float(np.diff(np.asarray(fh.map(2)(Qj)[0])[i])[0]))
+            within = np.degrees(np.max(np.abs(grid[big] - sw))) if big.any() else 0.0
+            lines.append(f"| {m.name} | {p.coordinate}, {sw:.4g} | {jump:.2f} | {dl.max():.2f} | "
+                         f"{dr[away].max():.2f} | {within:.1f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference", type=Path, default=REFERENCE)
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--validate", action="store_true",
                     help="also load the written model and print its errors against OpenSim's paths")
+    ap.add_argument("--smoothing", action="store_true",
+                    help="also print the effect of the smooth via points (smooth minus sharp switch)")
     args = ap.parse_args(argv)
     R = Reference(args.reference)
     text, notes = urdf(R)
@@ -352,6 +396,8 @@ def main(argv=None):
         from pinped.model import load_model
 
         print(comparison_table(opensim_comparison(load_model(args.out), args.reference)))
+    if args.smoothing:
+        print(smoothing_effect(args.reference))
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ from .spec import MovingPoint, ViaPoint
 
 
 def _logistic(x):
-    return 1.0 / (1.0 + ca.exp(-x))
+    """1 / (1 + exp(-x)), written with tanh so that neither it nor its derivatives overflow."""
+    return 0.5 * (1.0 + ca.tanh(0.5 * x))
 
 
 def via_weight(p: ViaPoint, q) -> ca.SX:
