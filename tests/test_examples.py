@@ -1,0 +1,135 @@
+"""The examples in examples/ run at a small size and converge; each is a script with main() -> Solution."""
+import importlib.util
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+from conftest import ROOT
+
+from pinped.problems.simple_pedaling import simple_pedaling
+from pinped.solvers.newton import NewtonOptions
+from pinped.transcription import Transcription
+
+QUIET = NewtonOptions(verbose=False)
+
+
+def _example(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+swingup = _example("double_pendulum_swingup")
+reaching = _example("reaching_two_link_arm")
+pedaling = _example("simple_pedaling")
+
+
+def _ipopt():
+    return pytest.importorskip("cyipopt", reason="IPOPT (the 'ipopt' extra) is not installed")
+
+
+def reduced_hessian_min_eig(problem, sol):
+    """Smallest eigenvalue of the Hessian of the Lagrangian on the null space of the constraint
+    Jacobian at the solution (no bound is active in the problems it is used on): >= 0 at a minimum,
+    < 0 at a saddle point."""
+    nlp = Transcription(problem)
+    L = sp.coo_matrix((nlp.hessian(sol.x, sol.lam, 1.0), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
+    H = L + np.tril(L, -1).T
+    Z = sla.null_space(nlp.jacobian_matrix(sol.x).toarray())
+    return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
+
+
+@pytest.mark.parametrize("nodes", [51, 101])
+def test_swingup_converges_from_straight_line_guess_to_a_minimum(nodes):
+    sol = swingup.main(nodes=nodes, options=QUIET, verbose=False)
+    assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
+    assert sol.max_constraint_violation < 1e-9
+    np.testing.assert_allclose(sol.q[0], [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(sol.q[-1], [np.pi, 0.0], atol=1e-12)
+    np.testing.assert_allclose(sol.v[[0, -1]], 0.0, atol=1e-12)
+    eig = reduced_hessian_min_eig(swingup.build(nodes), sol)
+    assert eig > -1e-8, f"a saddle point, not a minimum: reduced-Hessian eigenvalue {eig:.3e}, J = {sol.objective}"
+
+
+@pytest.mark.parametrize("nodes", [51, 101])
+def test_swingup_same_optimum_from_newton_and_ipopt(nodes):
+    _ipopt()
+    newton = swingup.main(nodes=nodes, options=QUIET, verbose=False)
+    ipopt = swingup.main(nodes=nodes, solver="ipopt", verbose=False)
+    assert ipopt.converged, ipopt.status
+    assert newton.converged, newton.status
+    assert newton.objective == pytest.approx(ipopt.objective, rel=1e-6)
+    np.testing.assert_allclose(newton.q, ipopt.q, atol=1e-5)
+
+
+@pytest.mark.parametrize("nodes", [51, 101])
+def test_reaching_converges_with_active_joint_bound(nodes):
+    sol = reaching.main(nodes=nodes, options=QUIET, verbose=False)
+    assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
+    problem = reaching.build(nodes)
+    model = problem.model
+    hand = np.asarray(reaching.hand_position(model)(sol.q[-1])).ravel()
+    np.testing.assert_allclose(hand[:2], [0.17, 0.62], atol=1e-10)
+    lo, hi = model.pin.lowerPositionLimit, model.pin.upperPositionLimit
+    assert np.all(sol.q >= lo - 1e-9) and np.all(sol.q <= hi + 1e-9)
+    assert np.max(sol.q[:, 1]) == pytest.approx(hi[1], abs=1e-8)  # the elbow limit is active
+    assert np.all(np.abs(sol.controls) <= model.pin.effortLimit + 1e-9)
+    assert sol.goal_values == {"effort": pytest.approx(sol.objective, rel=1e-12)}
+
+
+def test_reaching_with_active_torque_bounds():
+    """In 0.3 s both URDF effort limits (20 and 15 N m) are active as well as the elbow limit."""
+    sol = reaching.main(nodes=51, duration=0.3, options=QUIET, verbose=False)
+    assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
+    np.testing.assert_allclose(np.max(np.abs(sol.controls), axis=0), [20.0, 15.0], atol=1e-8)
+
+
+def test_reaching_same_optimum_from_ipopt():
+    _ipopt()
+    newton = reaching.main(nodes=51, options=QUIET, verbose=False)
+    ipopt = reaching.main(nodes=51, solver="ipopt", verbose=False)
+    assert newton.converged and ipopt.converged, (newton.status, ipopt.status)
+    assert newton.objective == pytest.approx(ipopt.objective, rel=1e-7)
+    np.testing.assert_allclose(newton.x, ipopt.x, atol=1e-4)
+
+
+def test_reaching_rejects_an_unreachable_target():
+    from pinped.errors import ProblemError
+
+    with pytest.raises(ProblemError, match="out of reach"):
+        reaching.build(21, target=(1.0, 0.0))
+
+
+def test_simple_pedaling_example_is_the_ready_made_problem():
+    """Step by step with the public API, the same NLP as pinped.problems.simple_pedaling: same
+    sizes, bounds, conditions and objective at any x, and the same optimum."""
+    mine, ready = pedaling.build(21), simple_pedaling(nodes=21)
+    a, b = Transcription(mine), Transcription(ready)
+    assert (a.n, a.m) == (b.n, b.m)
+    np.testing.assert_array_equal(a.x_lb, b.x_lb)
+    np.testing.assert_array_equal(a.x_ub, b.x_ub)
+    np.testing.assert_array_equal(a.A.toarray(), b.A.toarray())
+    np.testing.assert_array_equal(a.b, b.b)
+    x = pedaling.constant_speed(mine) + np.random.default_rng(0).normal(0, 0.01, a.n)
+    assert a.objective(x) == pytest.approx(b.objective(x), rel=1e-14)
+    assert a.goal_values(x) == pytest.approx(b.goal_values(x), rel=1e-14)
+    sol = pedaling.main(nodes=21, options=QUIET, verbose=False)
+    assert sol.converged, sol.status
+    from pinped.api import solve
+    from pinped.problems.simple_pedaling import constant_speed_guess
+
+    ref = solve(ready, initial_guess=constant_speed_guess(ready), options=QUIET)
+    assert sol.objective == pytest.approx(ref.objective, rel=1e-10)
+
+
+def test_example_runs_as_a_script():
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / "simple_pedaling.py"), "--nodes", "21"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "converged: |E|_inf" in r.stdout and "crank speed" in r.stdout
