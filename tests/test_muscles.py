@@ -143,6 +143,27 @@ def test_activation_blend_deviation_from_eq27(model):
     assert np.all(got[U == A] == 0.0)
 
 
+def activation_trajectory_deviation(model, excitation, t_end=0.4):
+    """max |a_blend(t) - a_eq27(t)| for one muscle driven by ``excitation(t)`` from a = 0.01."""
+    from scipy.integrate import solve_ivp
+
+    m = model.muscles[0]
+    nm = len(model.muscles)
+    u, a = ca.SX.sym("u", nm), ca.SX.sym("a", nm)
+    f = ca.Function("f", [u, a], [activation_rate(model, u, a)[0]])
+    tt = np.linspace(0, t_end, 2001)
+    opts = dict(rtol=1e-10, atol=1e-12, max_step=1e-3, dense_output=True)
+    blend = solve_ivp(lambda t, y: [float(f(np.full(nm, excitation(t)), np.full(nm, y[0])))], (0, t_end), [0.01], **opts)
+    exact = solve_ivp(lambda t, y: _eq27(m, excitation(t), y), (0, t_end), [0.01], **opts)
+    return float(np.max(np.abs(blend.sol(tt) - exact.sol(tt))))
+
+
+def test_activation_blend_trajectories_follow_eq27(model):
+    step = activation_trajectory_deviation(model, lambda t: 1.0 if t < 0.1 else 0.0)
+    sine = activation_trajectory_deviation(model, lambda t: 0.5 + 0.5 * np.sin(6 * np.pi * t))
+    assert 0 < step < 2e-3 and 0 < sine < 2e-3, (step, sine)
+
+
 def test_activation_derivatives_fd(model):
     nm = len(model.muscles)
     u, a = ca.SX.sym("u", nm), ca.SX.sym("a", nm)
