@@ -226,3 +226,19 @@ def test_invalid_muscles_are_reported(urdf_text, old, new, expect):
     msg = str(err.value)
     assert "\n" not in msg and msg.startswith("<model>:")
     assert re.search(expect, msg), msg
+
+
+def test_drawn_via_point_leaves_the_path_smoothly(model):
+    from pinped.muscles.path import path_points
+
+    q = ca.SX.sym("q", model.nq)
+    kin = SymbolicKinematics(model, q)
+    rf = next(m for m in model.muscles if m.name == "RF_r")
+    f = ca.Function("p", [q], [ca.horzcat(*path_points(kin, rf)), ca.horzcat(*[kin.point(p.link, p.xyz) for p in rf.points[:2]])])
+    ik = model.coordinate_index("knee_r")
+    for knee, on in ((0.0, False), (-2.0, True)):  # switch at -1.46 rad, width 0.1
+        qq = model.reference_pose.copy()
+        qq[ik] = knee
+        P, fixed = (np.asarray(x) for x in f(qq))
+        mid = 0.5 * (P[:, 0] + P[:, 2])
+        np.testing.assert_allclose(P[:, 1], fixed[:, 1] if on else mid, atol=2e-3 * np.linalg.norm(fixed[:, 1] - mid))

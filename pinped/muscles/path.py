@@ -50,14 +50,25 @@ def _located(kin, p):
     return kin.point(p.link, p.xyz)
 
 
-def path_points(kin, muscle) -> list:
-    """World positions (3,) SX of the points of ``muscle``'s path (via points at their location)."""
+def _points(kin, muscle) -> list:
     return [_located(kin, p) for p in muscle.points]
+
+
+def path_points(kin, muscle) -> list:
+    """World positions (3,) SX of the points of ``muscle``'s path, for drawing: a via point is shown
+    at (1 - s) M + s P (M the midpoint of its neighbours), on the chord when out of the path."""
+    pts = _points(kin, muscle)
+    out = list(pts)
+    for k, p in enumerate(muscle.points):
+        if isinstance(p, ViaPoint):
+            s = via_weight(p, kin.q)
+            out[k] = (1 - s) * 0.5 * (pts[k - 1] + pts[k + 1]) + s * pts[k]
+    return out
 
 
 def mtu_length(kin, muscle) -> ca.SX:
     """Muscle-tendon length (m): segment lengths summed, via points blended in (module docstring)."""
-    pts = path_points(kin, muscle)
+    pts = _points(kin, muscle)
     via = [isinstance(p, ViaPoint) for p in muscle.points]
     total = ca.SX(0.0)
     for k in range(len(pts) - 1):
