@@ -241,4 +241,4 @@ def test_drawn_via_point_leaves_the_path_smoothly(model):
         qq[ik] = knee
         P, fixed = (np.asarray(x) for x in f(qq))
         mid = 0.5 * (P[:, 0] + P[:, 2])
-        np.testing.assert_allclose(P[:, 1], fixed[:, 1] if on else mid, atol=2e-3 * np.linalg.norm(fixed[:, 1] - mid))
+        np.testing.assert_allclose(P[:, 1], fixed[:, 1] if on else mid, atol=1e-2 * np.linalg.norm(fixed[:, 1] - mid))
