@@ -75,6 +75,28 @@ def test_tendon_force_isometric_and_vmax(model):
         assert F_pass == pytest.approx(F_v, rel=1e-9)
 
 
+def test_muscle_torques_are_moment_arm_times_force(model):
+    """tau = R^T F with OpenSim's signs: VAS extends the knee (tau_knee > 0), HAMS extends the hip,
+    TA dorsiflexes, SOL plantarflexes; one muscle active at a time, at rest (v = 0)."""
+    f = muscle_torque_function(model)
+    q = model.reference_pose
+    l, R = (np.asarray(x) for x in path_function(model)(q))
+    names = [m.name for m in model.muscles]
+    expect = {"VAS_r": ("knee_r", 1), "HAMS_r": ("hip_r", -1), "TA_r": ("ankle_r", 1), "SOL_r": ("ankle_r", -1),
+              "PSOAS_l": ("hip_l", 1), "GMAX_l": ("hip_l", -1)}
+    for name, (coord, sign) in expect.items():
+        i = names.index(name)
+        a = np.zeros(len(names))
+        a[i] = 1.0
+        passive = np.asarray(f(q, np.zeros(model.nq), np.zeros(len(names)))).ravel()
+        tau = np.asarray(f(q, np.zeros(model.nq), a)).ravel() - passive
+        F = float(ca.evalf(tendon_force(model.muscles[i], ca.SX(l[i, 0]), ca.SX(0.0), ca.SX(1.0))
+                           - tendon_force(model.muscles[i], ca.SX(l[i, 0]), ca.SX(0.0), ca.SX(0.0))))
+        assert F > 0
+        np.testing.assert_allclose(tau, R[i] * F, rtol=1e-10, atol=1e-9)
+        assert sign * tau[model.coordinate_index(coord)] > 0
+
+
 def test_moment_arm_is_minus_dl_dq(model):
     fun = path_function(model)
     rng = np.random.default_rng(4)
