@@ -41,8 +41,6 @@ MOVING_DEGREE = 5            # degree of the knee-angle polynomials of the quadr
 VIA_WIDTH = 0.1              # rad, width of the smooth step of every smooth via point
 POSE = {"crank": 0.0, "hip_r": 1.2, "knee_r": -1.8, "ankle_r": 0.0,
         "hip_l": 0.5, "knee_l": -0.6, "ankle_l": 0.0}  # near the branch solved at crank 0
-LABEL = {"PSOAS": "PSOAS", "RF": "RF", "VAS": "VAS", "GMAX": "GMAX", "HAMS": "HAMS", "BFsh": "BFsh",
-         "GAS": "GAS", "SOL": "SOL", "TA": "TA"}
 COORD = {"hip_flexion_r": "hip", "knee_angle_r": "knee", "ankle_angle_r": "ankle"}
 
 
@@ -188,12 +186,12 @@ def leg(R: Reference, side: str) -> str:
     return "\n".join(out)
 
 
-def muscles(R: Reference, side: str) -> tuple[str, list]:
+def muscles(R: Reference, side: str, via_width: float) -> tuple[str, list]:
     sz = 1.0 if side == "r" else -1.0
     S = np.array([1.0, 1.0, sz])
     out, notes = [], []
     for m in R.mus:
-        name = f"{LABEL[m['pedal_label']]}_{side}"
+        name = f"{m['pedal_label']}_{side}"
         attrs = (f'name="{name}" f_max="{_fmt(float(m["max_isometric_force_N"]))}" '
                  f'l_opt="{_fmt(float(m["optimal_fiber_length_m"]))}" '
                  f'l_slack="{_fmt(float(m["tendon_slack_length_m"]))}" '
@@ -226,14 +224,15 @@ def muscles(R: Reference, side: str) -> tuple[str, list]:
                 lo = lo if lo > rlo else -np.inf
                 hi = hi if hi < rhi else np.inf
                 out.append(f'    <pinped:via link="{link}" xyz="{_xyz(xyz)}" coordinate="{coord}_{side}" '
-                           f'range="{_fmt(lo)} {_fmt(hi)}" width="{_fmt(VIA_WIDTH)}"/>  <!-- {p["point_name"]} -->')
+                           f'range="{_fmt(lo)} {_fmt(hi)}" width="{_fmt(via_width)}"/>  <!-- {p["point_name"]} -->')
             else:
                 raise SystemExit(f"unknown point type {kind}")
         out.append("  </pinped:muscle>")
     return "\n".join(out), notes
 
 
-def urdf(R: Reference) -> tuple[str, list]:
+def urdf(R: Reference, via_width: float = VIA_WIDTH) -> tuple[str, list]:
+    """The URDF text and [(muscle, moving point, max knot residual m)] of the right leg."""
     pelvis_origin = np.array([SEAT[0], SEAT[1], 0.0]) - np.array([R.hip[0], R.hip[1], 0.0])
     mtp_z = R.hip[2] + R.mtp[2]
     m, c, I = R.body("pelvis")
@@ -250,7 +249,7 @@ def urdf(R: Reference) -> tuple[str, list]:
      Crank length {CRANK_LENGTH} m (pedaling.md 2b); crank inertia is not in the reference data.
      Muscles: 2D_gait parameters and path points (muscles.csv, muscle_path_points.csv); moving points
      as degree-{MOVING_DEGREE} polynomials of the knee angle, conditional points as smooth via points
-     (width {VIA_WIDTH} rad); see docs/models.md. -->
+     (width {via_width} rad); see docs/models.md. -->
 <robot name="bicycle_rider" xmlns:pinped="urn:pinped">
   <pinped:gravity xyz="0 -9.81 0"/>
   <pinped:plane axes="x y"/>
@@ -278,9 +277,9 @@ def urdf(R: Reference) -> tuple[str, list]:
     parts.append(leg(R, "l"))
     notes = []
     for side in "rl":
-        text, n = muscles(R, side)
+        text, n = muscles(R, side, via_width)
         parts.append(text)
-        notes += n
+        notes += n if side == "r" else []
     mtp = R.mtp
     parts.append(f"""  <!-- pedal pins: crank spindle (0, +-{CRANK_LENGTH}) m == the foot's MTP joint centre (2D_gait, talus frame) -->
   <pinped:loop name="pedal_r" link="crank" xyz="0 {_fmt(CRANK_LENGTH)} {_fmt(mtp_z)}" to_link="foot_r" to_xyz="{_xyz(mtp)}"/>
@@ -301,7 +300,7 @@ def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r") -> dict:
     hip_flexion_r, knee_angle_r, ankle_angle_r (the pelvis frame is the ground's, see above)."""
     from pinped.muscles.path import path_function
 
-    opensim = {r["muscle"]: f"{LABEL[r['pedal_label']]}_{side}" for r in _rows(ref, "muscles.csv")}
+    opensim = {r["muscle"]: f"{r['pedal_label']}_{side}" for r in _rows(ref, "muscles.csv")}
     names = [m.name for m in model.muscles]
     cols = [model.coordinate_index(f"{j}_{side}") for j in ("hip", "knee", "ankle")]
     fun = path_function(model)
@@ -334,18 +333,13 @@ def smoothing_effect(ref: Path = REFERENCE, sharp_width: float = 1e-4) -> str:
     """Effect of the smooth via points: each right-leg muscle with a via point, swept over its via
     coordinate (others 0) in 0.1-deg steps, smooth (VIA_WIDTH) minus nearly sharp (``sharp_width``,
     OpenSim's on/off switch) path; moment arms compared more than 0.01 rad from the switch."""
-    global VIA_WIDTH
     from pinped.model import load_model
     from pinped.muscles.path import path_function
     from pinped.muscles.spec import ViaPoint
 
     R = Reference(ref)
     smooth = load_model(None, text=urdf(R)[0])
-    width, VIA_WIDTH = VIA_WIDTH, sharp_width
-    try:
-        sharp = load_model(None, text=urdf(R)[0])
-    finally:
-        VIA_WIDTH = width
+    sharp = load_model(None, text=urdf(R, sharp_width)[0])
     fs, fh = path_function(smooth), path_function(sharp)
     lines = ["| muscle | via coordinate, switch (rad) | length jump of the sharp path (mm) | max abs length "
              "difference (mm) | max abs moment-arm difference (mm) | moment-arm difference > 1 mm within (deg of "
