@@ -380,3 +380,29 @@ def test_user_casadi_goal_keeps_a_joint_away_from_a_value(arm):
     barrier_on_base = Transcription(p).goal_values(base.x)["keep_elbow_below"]
     assert sol.goal_values["keep_elbow_below"] < 0.1 * barrier_on_base
     assert sol.objective < base.objective + barrier_on_base  # the new optimum beats the old trajectory
+
+
+def test_track_a_csv_reference(di_model, tmp_path):
+    """A reference read from a CSV (time s, position m) becomes a CasADi interpolant, so Track keeps
+    exact derivatives: values match numpy interpolation, derivatives match FD, and a reference that
+    the grid can follow exactly (q = t^2/2 sampled at the nodes, u -> 1) is reached with J* = 0."""
+    t = np.linspace(0.0, 1.0, 21)
+    csv = tmp_path / "reference.csv"
+    csv.write_text("time,q\n" + "".join(f"{a:.17g},{b:.17g}\n" for a, b in zip(t, t ** 2 / 2)))
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    ref = ca.interpolant("q_ref", "linear", [data[:, 0]], data[:, 1])
+    p = _di(di_model, 1.0, 21)
+    p.add_goal(goals.Track("q:slider", ref, name="track_csv"))
+    p.add_goal(goals.Track("u:tau_slider", 1.0))
+    nlp = Transcription(p)
+    x = np.random.default_rng(11).uniform(-1, 1, nlp.n)
+    q = nlp.W(x)[p.layout.index("q:slider")]
+    w = quadrature_weights("trapezoid", 21, 1.0 / 20)
+    expected = float(np.sum(w * (q - np.interp(p.times, data[:, 0], data[:, 1])) ** 2))
+    assert nlp.goal_values(x)["track_csv"] == pytest.approx(expected, rel=1e-12)
+    assert_matches_fd(nlp.gradient(x), nlp.objective, x, what="gradient of a CSV track")
+    assert_matches_fd(_dense_hessian(nlp, x, np.zeros(nlp.m)), nlp.gradient, x, what="Hessian of a CSV track")
+    sol = solve(p, options=QUIET)
+    assert sol.converged
+    assert sol.objective == pytest.approx(0.0, abs=1e-20)
+    np.testing.assert_allclose(sol.q[:, 0], t ** 2 / 2, atol=1e-12)
