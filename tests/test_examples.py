@@ -133,3 +133,21 @@ def test_example_runs_as_a_script():
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "converged: |E|_inf" in r.stdout and "crank speed" in r.stdout
+
+
+def test_tutorial_script_runs(tmp_path, monkeypatch, capsys):
+    """The complete user script at the end of docs/tutorial.md: under 30 lines, runs, converges, saves."""
+    import json
+    import re
+
+    text = (ROOT / "docs" / "tutorial.md").read_text()
+    marker = text.index("test_tutorial_script_runs")
+    script = re.search(r"```python\n(.*?)```", text[marker:], re.S).group(1)
+    assert len(script.splitlines()) < 30
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(script, "tutorial-script", "exec"), {})
+    out = capsys.readouterr().out
+    assert "converged: |E|_inf" in out and "elbow_barrier" in out
+    summary = json.loads((tmp_path / "results" / "reach" / "summary.json").read_text())
+    assert summary["converged"] is True and set(summary["goal_values"]) == {"effort", "elbow_barrier"}
