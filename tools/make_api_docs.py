@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
+import sysconfig
 import tempfile
 import warnings
 from pathlib import Path
@@ -33,6 +34,19 @@ def modules() -> list[str]:
     return names
 
 
+def _strip_local_paths(folder: Path):
+    """Replace this machine's paths (module constants such as a models folder show their values)
+    with neutral names, so the committed pages do not depend on where they were generated."""
+    subs = [(sysconfig.get_paths()["purelib"], "&lt;site-packages&gt;"), (str(ROOT), "&lt;pinped&gt;")]
+    for page in folder.rglob("*.html"):
+        text = page.read_text()
+        new = text
+        for old, neutral in subs:
+            new = new.replace(old, neutral)
+        if new != text:
+            page.write_text(new)
+
+
 def build(out: Path) -> list[Path]:
     """Render the reference into ``out`` (replaced as a whole); returns the pages written."""
     try:
@@ -50,6 +64,7 @@ def build(out: Path) -> list[Path]:
         with warnings.catch_warnings():  # a package's submodules are listed too: pdoc notes the repeat
             warnings.filterwarnings("ignore", message="The module specification .* has already been added")
             pdoc.pdoc(*modules(), output_directory=tmp)
+        _strip_local_paths(tmp)
         tmp.chmod(0o755)
         old = out.with_name(f".{out.name}.old")
         if out.exists():
