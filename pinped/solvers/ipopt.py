@@ -154,7 +154,7 @@ def solve_ipopt(nlp, x0, options=None, callback=None) -> SolverResult:
     info = dict(ipopt_status=code, ipopt_status_name=STATUS_NAMES.get(code, "unknown"), ipopt_options=opts,
                 callback_time_s=dict(cb.eval_time), callback_count=dict(cb.eval_count),
                 E_inf_newton=newton_residual(nlp, x, lam, lam_bounds))
-    status = f"IPOPT {STATUS_NAMES.get(code, 'status')} ({code}): {msg} after {iters} iterations"
+    status = f"IPOPT {STATUS_NAMES.get(code, 'status')} ({code}) after {iters} iterations: {msg}"
     return SolverResult(x, lam, lam_bounds, code == 0, status, iters, cb.history, wall, info)
 
 
