@@ -12,6 +12,7 @@ pedaling positive; a left-leg figure uses the left crank angle (right + 180 deg)
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -26,8 +27,6 @@ DPI = 150
 
 def save_figure(fig: Figure, base) -> list:
     """Write ``base.png`` and ``base.pdf`` atomically; returns the two paths."""
-    from pathlib import Path
-
     paths = []
     for fmt in FORMATS:
         buf = io.BytesIO()
@@ -125,7 +124,7 @@ def activations_figure(solution, emg: Emg | None = None, side="r") -> Figure:
     return fig
 
 
-def _variable(solution, name):
+def variable_values(solution, name):
     """Values (N,) of a node variable ``kind:name`` (q, v, qdd, u, a) of the solution."""
     kind, _, what = name.partition(":")
     tables = {"q": (solution.q, solution.coordinate_names), "v": (solution.v, solution.coordinate_names),
@@ -165,7 +164,7 @@ def tracking_figure(solution, references: dict | None = None) -> Figure:
     fig = Figure(figsize=(7, 2.6 * len(names) + 0.5), layout="constrained")
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False).ravel()
     for ax, name in zip(axes, names):
-        y, label = _display(name, _variable(solution, name))
+        y, label = _display(name, variable_values(solution, name))
         ax.plot(x, y, color="C0", lw=1.8, label="solution")
         if name in references:
             ref = np.broadcast_to(np.asarray(references[name], float), y.shape)
@@ -194,9 +193,18 @@ def convergence_figure(solution) -> Figure:
     return fig
 
 
-def sparsity_figure(pattern, title="Newton matrix") -> Figure:
-    """Spy plots of a square sparse ``pattern`` in its natural (node-major) order and after reverse
-    Cuthill-McKee, with the half-bandwidths."""
+def _occupancy(M, bins):
+    """Boolean image (bins, bins) of a sparse matrix: True where a cell holds a structural nonzero."""
+    C = M.tocoo()
+    n, m = M.shape
+    H, _, _ = np.histogram2d(C.row, C.col, bins=(min(n, bins), min(m, bins)), range=((0, n), (0, m)))
+    return H > 0
+
+
+def sparsity_figure(pattern, title="Newton matrix", bins=800) -> Figure:
+    """The structure of a square sparse ``pattern`` in its natural (node-major) order and after
+    reverse Cuthill-McKee, with the half-bandwidths; drawn as an occupancy image of at most
+    ``bins`` x ``bins`` cells (exact up to that size)."""
     import scipy.sparse as sp
 
     from ..solvers.linalg import bandwidth, rcm_permutation
@@ -204,11 +212,12 @@ def sparsity_figure(pattern, title="Newton matrix") -> Figure:
     P = sp.csr_matrix(pattern)
     perm = rcm_permutation(P)
     Q = P[perm][:, perm]
+    n = P.shape[0]
     fig = Figure(figsize=(10, 5.2), layout="constrained")
     axes = fig.subplots(1, 2)
-    ms = float(np.clip(300.0 / P.shape[0], 0.05, 2.0))
     for ax, M, name in ((axes[0], P, "natural order"), (axes[1], Q, "reverse Cuthill-McKee")):
-        ax.spy(M, markersize=ms, color="C0", rasterized=True)
+        ax.imshow(_occupancy(M, bins), cmap="Blues", vmin=0, vmax=1.25, extent=(0, n, n, 0),
+                  interpolation="nearest")
         ax.set_title(f"{name}: half-bandwidth {max(bandwidth(M))}", fontsize="medium")
-    fig.suptitle(f"{title}: {P.shape[0]} x {P.shape[1]}, {P.nnz} structural nonzeros")
+    fig.suptitle(f"{title}: {n} x {n}, {P.nnz} structural nonzeros")
     return fig

@@ -43,7 +43,7 @@ def goal_references(problem, solution) -> dict:
         if isinstance(goal, goals.TargetSpeed):
             refs[f"v:{goal.coordinate}"] = np.full(len(solution.time), goal.value)
         elif isinstance(goal, goals.Track):
-            arg = solution.time if goal.of is None else figures._variable(solution, goal.of)
+            arg = solution.time if goal.of is None else figures.variable_values(solution, goal.of)
             refs[goal.variable] = _evaluate(goal.reference, arg)
     return refs
 
@@ -62,14 +62,14 @@ def plot_results(result_dir, out_dir=None, emg=None, side="r") -> tuple:
     sol = Solution.load(result_dir)
     out = Path(out_dir) if out_dir is not None else Path(result_dir)
     emg_data = read_emg(emg) if emg is not None else None
-    problem = rebuild_problem(sol)
+    if emg_data is not None and not sol.muscle_names:
+        raise InputError(f"{emg}: EMG given, but the solution in {result_dir} has no muscles")
     written, notes = [], []
     if sol.muscle_names:
         written += figures.save_figure(figures.activations_figure(sol, emg_data, side), out / "activations")
-    elif emg_data is not None:
-        raise InputError(f"{emg}: EMG given, but the solution in {result_dir} has no muscles")
     else:
         notes.append("activations: the solution has no muscles")
+    problem = rebuild_problem(sol)
     refs = goal_references(problem, sol) if problem is not None else {}
     if "crank" in sol.coordinate_names or refs:
         written += figures.save_figure(figures.tracking_figure(sol, refs), out / "tracking")

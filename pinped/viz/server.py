@@ -68,7 +68,7 @@ class LocalServer:
         def stop():
             for server in bridge.http_servers:
                 server.stop()
-            bridge.zmq_stream.close()
+            bridge.zmq_stream.close(linger=0)
             bridge.ioloop.stop()
 
         bridge.ioloop.add_callback(stop)

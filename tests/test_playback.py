@@ -1,0 +1,204 @@
+"""meshcat playback: the scene geometry, the localhost-only server, and the standalone HTML file as
+headless Chromium renders it (non-blank, pose changes over time, no JavaScript errors)."""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pinped.viz.scene import Scene, activation_color, cylinder_pose
+from test_figures import kinematic_solution
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+                  "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--enable-logging=stderr", "--v=0", "--window-size=800,600"]
+#: console lines of software WebGL that are not errors of the page
+BENIGN = ("GL Driver Message", "Automatic fallback to software WebGL")
+
+
+@pytest.fixture(scope="module")
+def bicycle():
+    """The bicycle-rider model turning its crank once, with activations for its 18 muscles."""
+    from pinped.model import load_model
+
+    from conftest import MODELS
+
+    model = load_model(MODELS / "bicycle_rider.urdf")
+    return model, kinematic_solution("bicycle_rider.urdf", muscles=[m.name for m in model.muscles])
+
+
+def test_cylinder_pose_spans_the_segment():
+    p0, p1 = np.array([0.1, -0.2, 0.3]), np.array([-0.05, 0.4, 0.2])
+    c, R, s = cylinder_pose(p0, p1)
+    assert np.allclose(R.T @ R, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+    half = R @ (s * np.array([0.0, 0.5, 0.0]))  # meshcat's unit cylinder: axis y, height 1
+    assert np.allclose(c + half, p1) and np.allclose(c - half, p0)
+    assert np.allclose(activation_color(0.0), [0.25, 0.35, 0.85]) and np.allclose(activation_color(2.0), [0.9, 0.1, 0.1])
+
+
+def test_scene_muscle_paths_and_pedal_pins(bicycle):
+    from pinped.muscles.path import path_points
+
+    model, sol = bicycle
+    scene = Scene(model)
+    q = sol.q[7]
+    paths, pins = scene.points(q)
+    assert scene.muscle_names == [m.name for m in model.muscles] and len(paths) == 18
+    import casadi as ca
+
+    from pinped.model.kinematics import SymbolicKinematics
+
+    qs = ca.SX.sym("q", model.nq)
+    kin = SymbolicKinematics(model, qs)
+    for muscle, pts in zip(model.muscles, paths):
+        direct = ca.Function("p", [qs], [ca.horzcat(*path_points(kin, muscle))])(q)
+        assert np.allclose(pts, np.asarray(direct).T, atol=1e-14)
+    crank = sol.q[7, model.coordinate_index("crank")]
+    assert np.allclose(np.linalg.norm(pins[:, :2], axis=1), 0.17)  # pedal spindles on the crank
+    assert np.isclose(np.arctan2(pins[0, 0], pins[0, 1]), crank)  # right pedal: 0 at top, forward = +x first
+    names = [n for n, _ in scene.segment_poses(q)]
+    assert {"crank_0", "thigh_r_0", "shank_l_0", "foot_r_0"} <= set(names)
+
+
+def _listening_sockets():
+    """(address, port) of the TCP sockets in LISTEN state that this process owns (from /proc)."""
+    inodes = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            link = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        m = re.fullmatch(r"socket:\[(\d+)\]", link)
+        if m:
+            inodes.add(m.group(1))
+    out = []
+    for table, size in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        for line in Path(table).read_text().splitlines()[1:]:
+            f = line.split()
+            if f[3] == "0A" and f[9] in inodes:  # 0A = LISTEN
+                addr, port = f[1].split(":")
+                out.append((addr, int(port, 16)))
+    return out
+
+
+def test_live_server_listens_on_localhost_only(bicycle):
+    import meshcat
+
+    from pinped.viz.playback import Playback
+    from pinped.viz.server import LocalServer
+
+    model, sol = bicycle
+    before = set(_listening_sockets())
+    with LocalServer() as srv:
+        mine = set(_listening_sockets()) - before
+        web_port = int(srv.web_url.split(":")[2].split("/")[0])
+        zmq_port = int(srv.zmq_url.rsplit(":", 1)[1])
+        assert {p for _, p in mine} == {web_port, zmq_port}
+        assert all(addr == "0100007F" for addr, _ in mine), mine  # 127.0.0.1, no IPv6 / 0.0.0.0
+        assert srv.web_url.startswith("http://127.0.0.1:")
+        vis = meshcat.Visualizer(zmq_url=srv.zmq_url)
+        pb = Playback(sol, model)
+        pb.load(vis)
+        pb.show(vis, pb.at_time(0.37))
+    for _ in range(50):  # ZeroMQ releases a closed socket's port from its own I/O thread
+        if not set(_listening_sockets()) - before:
+            break
+        time.sleep(0.05)
+    assert not set(_listening_sockets()) - before
+
+
+def test_at_time_interpolates_and_wraps(bicycle):
+    from pinped.viz.playback import Playback
+
+    model, sol = bicycle
+    pb = Playback(sol, model)
+    t = 0.5 * (sol.time[3] + sol.time[4])
+    mid = dict((p, pose[0]) for p, pose, _ in pb.at_time(t + 2 * pb.duration))
+    a, b = (dict((p, pose[0]) for p, pose, _ in pb.frame(k)) for k in (3, 4))
+    crank = "pinped/model/visuals/crank_0"
+    assert np.linalg.norm(mid[crank] - 0.5 * (a[crank] + b[crank])) < 0.01  # 18 deg chord of a 0.09 m offset
+
+
+def _chromium():
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.fail("headless Chromium is required for the playback test and was not found: install the "
+                    "Debian package 'chromium' (apt-get install -y chromium)")
+    return exe
+
+
+def _screenshots(exe, jobs, tmp_path):
+    """Screenshot each (url, virtual-time budget in ms) in parallel Chromium processes; returns the
+    images (H, W, 3) and, per run, the console lines that are not known-benign."""
+    procs = []
+    for k, (url, budget) in enumerate(jobs):
+        png = tmp_path / f"shot{k}.png"
+        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / f'profile{k}'}",
+               f"--virtual-time-budget={budget}", f"--screenshot={png}", url]
+        procs.append((subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), png))
+    shots, logs = [], []
+    for proc, png in procs:
+        _, err = proc.communicate(timeout=120)
+        assert png.exists(), f"Chromium wrote no screenshot:\n{err[-2000:]}"
+        shots.append(np.asarray(Image.open(png).convert("RGB"), float))
+        logs.append([ln for ln in err.splitlines() if ":CONSOLE" in ln and not any(b in ln for b in BENIGN)])
+    return shots, logs
+
+
+def _commands(html_text):
+    """The meshcat commands a page written by pinped.viz.html replays, decoded."""
+    import base64
+    import json
+
+    import umsgpack
+
+    encoded = json.loads(re.search(r"var commands = (\[.*?\]);", html_text, re.S).group(1))
+    return [umsgpack.unpackb(base64.b64decode(c)) for c in encoded]
+
+
+def test_standalone_html_plays_in_headless_chromium(bicycle, tmp_path):
+    import meshcat
+
+    from pinped.viz.html import HtmlWindow
+    from pinped.viz.playback import write_html
+
+    exe = _chromium()
+    model, sol = bicycle
+    html = write_html(sol, tmp_path / "play.html", model=model)
+    assert not re.search(r"(https?|wss?)://", Path(html).read_text().split("<script>")[0])
+    empty = tmp_path / "empty.html"  # the viewer alone: background only
+    empty.write_text(meshcat.Visualizer(window=HtmlWindow()).static_html())
+    (s1, s2, blank), logs = _screenshots(
+        exe, [(Path(html).as_uri(), 1000), (Path(html).as_uri(), 1500), (empty.as_uri(), 500)], tmp_path)
+    assert logs == [[], [], []], logs  # no JavaScript error or warning of the page
+    differs = lambda a, b: np.mean(np.any(np.abs(a - b) > 40, axis=2))  # noqa: E731
+    assert differs(s1, blank) > 0.01 and differs(s2, blank) > 0.01  # the scene rendered
+    assert differs(s1, s2) > 0.005  # and moved between the two times
+    reddish = lambda im: np.mean((im[..., 0] > 180) & (im[..., 1] < 100) & (im[..., 2] < 100))  # noqa: E731
+    assert reddish(s1) > 1e-4 and reddish(blank) == 0  # muscles near full activation are red
+
+
+def test_play_command_writes_html(tmp_path):
+    sol = kinematic_solution()
+    out = sol.save(tmp_path / "sp")
+    r = subprocess.run([sys.executable, "-c", "from pinped.cli import entry; entry()", "play", str(out),
+                        "--html", str(tmp_path / "sp.html")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    cmds = _commands((tmp_path / "sp.html").read_text())
+    created = {c["path"] for c in cmds if c["type"] == "set_object"}
+    segments = {f"/meshcat/pinped/model/visuals/{g}" for g in
+                ("crank_0", "thigh_r_0", "shank_r_0", "shank_r_1", "thigh_l_0", "shank_l_0", "shank_l_1")}
+    assert segments | {"/meshcat/pinped/pedals/pedal_r", "/meshcat/pinped/pedals/pedal_l"} == created
+    anim = cmds[-1]
+    assert anim["type"] == "set_animation" and anim["options"]["repetitions"] == float("inf")
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    assert set(clips) == created
+    crank = clips["/meshcat/pinped/model/visuals/crank_0"]
+    times = [k["time"] / crank["fps"] for k in crank["tracks"][0]["keys"]]
+    assert np.allclose(times, sol.time)  # one keyframe per node, at the node's time: real time
