@@ -1,4 +1,5 @@
 """The examples in examples/ run at a small size and converge; each is a script with main() -> Solution."""
+import functools
 import importlib.util
 import os
 import subprocess
@@ -29,6 +30,13 @@ reaching = _example("reaching_two_link_arm")
 pedaling = _example("simple_pedaling")
 
 
+@functools.lru_cache(maxsize=None)
+def solved(example, nodes, solver="newton"):
+    """The Solution of ``example.main(nodes)`` (cached: several tests look at the same solve)."""
+    mod = {"swingup": swingup, "reaching": reaching}[example]
+    return mod.main(nodes=nodes, solver=solver, options=QUIET if solver == "newton" else None, verbose=False)
+
+
 def _ipopt():
     return pytest.importorskip("cyipopt", reason="IPOPT (the 'ipopt' extra) is not installed")
 
@@ -46,7 +54,7 @@ def reduced_hessian_min_eig(problem, sol):
 
 @pytest.mark.parametrize("nodes", [51, 101])
 def test_swingup_converges_from_straight_line_guess_to_a_minimum(nodes):
-    sol = swingup.main(nodes=nodes, options=QUIET, verbose=False)
+    sol = solved("swingup", nodes)
     assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
     assert sol.max_constraint_violation < 1e-9
     np.testing.assert_allclose(sol.q[0], [0.0, 0.0], atol=1e-12)
@@ -59,8 +67,7 @@ def test_swingup_converges_from_straight_line_guess_to_a_minimum(nodes):
 @pytest.mark.parametrize("nodes", [51, 101])
 def test_swingup_same_optimum_from_newton_and_ipopt(nodes):
     _ipopt()
-    newton = swingup.main(nodes=nodes, options=QUIET, verbose=False)
-    ipopt = swingup.main(nodes=nodes, solver="ipopt", verbose=False)
+    newton, ipopt = solved("swingup", nodes), solved("swingup", nodes, "ipopt")
     assert ipopt.converged, ipopt.status
     assert newton.converged, newton.status
     assert newton.objective == pytest.approx(ipopt.objective, rel=1e-6)
@@ -69,7 +76,7 @@ def test_swingup_same_optimum_from_newton_and_ipopt(nodes):
 
 @pytest.mark.parametrize("nodes", [51, 101])
 def test_reaching_converges_with_active_joint_bound(nodes):
-    sol = reaching.main(nodes=nodes, options=QUIET, verbose=False)
+    sol = solved("reaching", nodes)
     assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
     problem = reaching.build(nodes)
     model = problem.model
@@ -91,8 +98,7 @@ def test_reaching_with_active_torque_bounds():
 
 def test_reaching_same_optimum_from_ipopt():
     _ipopt()
-    newton = reaching.main(nodes=51, options=QUIET, verbose=False)
-    ipopt = reaching.main(nodes=51, solver="ipopt", verbose=False)
+    newton, ipopt = solved("reaching", 51), solved("reaching", 51, "ipopt")
     assert newton.converged and ipopt.converged, (newton.status, ipopt.status)
     assert newton.objective == pytest.approx(ipopt.objective, rel=1e-7)
     np.testing.assert_allclose(newton.x, ipopt.x, atol=1e-4)
