@@ -39,10 +39,14 @@ def test_cylinder_pose_spans_the_segment():
     assert np.allclose(R.T @ R, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
     half = R @ (s * np.array([0.0, 0.5, 0.0]))  # meshcat's unit cylinder: axis y, height 1
     assert np.allclose(c + half, p1) and np.allclose(c - half, p0)
-    assert np.allclose(activation_color(0.0), [0.25, 0.35, 0.85]) and np.allclose(activation_color(2.0), [0.9, 0.1, 0.1])
+    assert np.allclose(activation_color(0.0), [0.25, 0.35, 0.85])
+    assert np.allclose(activation_color(2.0), [0.9, 0.1, 0.1])  # clipped to 1
 
 
 def test_scene_muscle_paths_and_pedal_pins(bicycle):
+    import casadi as ca
+
+    from pinped.model.kinematics import SymbolicKinematics
     from pinped.muscles.path import path_points
 
     model, sol = bicycle
@@ -50,10 +54,6 @@ def test_scene_muscle_paths_and_pedal_pins(bicycle):
     q = sol.q[7]
     paths, pins = scene.points(q)
     assert scene.muscle_names == [m.name for m in model.muscles] and len(paths) == 18
-    import casadi as ca
-
-    from pinped.model.kinematics import SymbolicKinematics
-
     qs = ca.SX.sym("q", model.nq)
     kin = SymbolicKinematics(model, qs)
     for muscle, pts in zip(model.muscles, paths):
@@ -111,6 +111,31 @@ def test_live_server_listens_on_localhost_only(bicycle):
             break
         time.sleep(0.05)
     assert not set(_listening_sockets()) - before
+
+
+def test_play_live_runs_at_real_time_on_localhost(bicycle):
+    from pinped.viz.playback import play_live
+
+    model, sol = bicycle
+    said = []
+    t0 = time.perf_counter()
+    play_live(sol, model, loops=1, echo=said.append)
+    assert time.perf_counter() - t0 >= sol.time[-1]  # one cycle of the motion took its own duration
+    assert len(said) == 1 and "http://127.0.0.1:" in said[0]
+
+
+def test_unplayable_solution_is_an_input_error(bicycle):
+    import dataclasses
+
+    from pinped.errors import InputError
+    from pinped.viz.playback import Playback
+
+    model, sol = bicycle
+    bad = dataclasses.replace(sol, q=np.where(sol.time[:, None] > 0.5, np.nan, sol.q))
+    with pytest.raises(InputError, match="non-finite coordinates"):
+        Playback(bad, model)
+    with pytest.raises(InputError, match="do not match"):
+        Playback(kinematic_solution(), model)
 
 
 def test_at_time_interpolates_and_wraps(bicycle):

@@ -3,7 +3,8 @@ or as a standalone HTML file that plays from disk (:func:`write_html`, :mod:`pin
 
 The scene (:class:`pinped.viz.scene.Scene`) lives under ``/meshcat/pinped``, whose transform turns
 the model frame (OpenSim, y up) into meshcat's z-up world and puts the centre of the first pose at
-the origin, where meshcat's camera looks; the camera looks at the model's right side. Segments: ``pinped/model/visuals/<geometry>``; pedal pins: ``pinped/pedals/<loop>``; muscles:
+the origin, where meshcat's camera looks; the camera looks at the model's right side. Segments:
+``pinped/model/visuals/<geometry>``; pedal pins: ``pinped/pedals/<loop>``; muscles:
 ``pinped/muscles/<muscle>/<segment>``, coloured by activation (blue 0 -> red 1).
 """
 from __future__ import annotations
@@ -52,6 +53,9 @@ class Playback:
         self.scene = Scene(model)
         self.time = np.asarray(solution.time, float)
         self.q = np.asarray(solution.q, float)
+        if not np.all(np.isfinite(self.q)) or len(self.time) < 2:
+            raise InputError(f"{solution.problem}: the solution has non-finite coordinates or fewer than 2 "
+                             f"nodes; nothing to play ({solution.status})")
         names = list(solution.muscle_names)
         act = np.asarray(solution.activation, float).reshape(len(self.time), len(names))
         self.activation = [act[:, names.index(m)] if m in names else None for m in self.scene.muscle_names]
