@@ -114,6 +114,31 @@ def test_track_goal_reference_is_evaluated_at_the_nodes():
     assert [ax.get_ylabel() for ax in fig.axes] == ["crank speed (rpm)", "hip_r (deg)"]
 
 
+def test_pedal_angles_against_the_pedaling_reference():
+    """The pedaling problem tracks each foot's absolute angle (a Custom goal): the figure shows it
+    with the Fourier reference of the crank angle, the left one half a cycle later."""
+    from pinped import goals
+    from pinped.model import load_model
+    from pinped.problems.pedaling import build
+    from pinped.viz.results import pedal_angle_series
+
+    model = load_model(MODELS / "bicycle_rider.urdf")
+    sol = kinematic_solution("bicycle_rider.urdf", muscles=[m.name for m in model.muscles])
+    problem = build(nodes=21, cycles=1, model=model)
+    series = pedal_angle_series(problem, sol)
+    q = {c: sol.q[:, i] for i, c in enumerate(sol.coordinate_names)}
+    ref = goals.fourier(problem.pedaling.reference)
+    for side, shift in (("r", 0.0), ("l", np.pi)):
+        values, reference = series[f"pedal angle {side}"]
+        assert np.allclose(values, q[f"hip_{side}"] + q[f"knee_{side}"] + q[f"ankle_{side}"], atol=1e-14)
+        assert np.allclose(reference, [float(ref(c + shift)) for c in q["crank"]], atol=1e-12)
+    fig = figures.tracking_figure(sol, goal_references(problem, sol), series)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["crank speed (rpm)", "pedal angle r (deg)", "pedal angle l (deg)"]
+    from pinped.problems.simple_pedaling import simple_pedaling
+
+    assert pedal_angle_series(simple_pedaling(nodes=21), sol) == {}  # other problems: no such panel
+
+
 def test_convergence_figure_is_log_scale_per_iteration():
     sol = kinematic_solution()
     ax = figures.convergence_figure(sol).axes[0]

@@ -148,28 +148,37 @@ def _display(name, values):
     return values, f"{kind}:{what}"
 
 
-def tracking_figure(solution, references: dict | None = None) -> Figure:
-    """Crank speed and every variable in ``references`` ({'q:pedal_r': (N,) values at the solution
-    nodes, ...}) against crank angle (or time without a crank): solution solid, reference dashed.
-    Variables without a reference are plotted alone."""
-    references = dict(references or {})
+def tracking_figure(solution, references: dict | None = None, series: dict | None = None) -> Figure:
+    """Crank speed, every variable in ``references`` ({'q:hip_r': (N,) values at the solution
+    nodes, ...}) and every derived angle in ``series`` ({label: (values (N,), reference (N,) or
+    None)}, rad) against crank angle (or time without a crank): solution solid, reference dashed.
+    A variable without a reference is plotted alone."""
+    references, series = dict(references or {}), dict(series or {})
     names = (["v:crank"] if "crank" in solution.coordinate_names else []) + sorted(
         n for n in references if n != "v:crank")
-    if not names:
+    panels = []  # (values, axis label, reference or None), display units
+    for n in names:
+        y, label = _display(n, variable_values(solution, n))
+        ref = references.get(n)
+        if ref is not None:
+            ref = _display(n, np.broadcast_to(np.asarray(ref, float), y.shape))[0]
+        panels.append((y, label, ref))
+    for label, (values, ref) in series.items():
+        panels.append((np.degrees(values), f"{label} (deg)", None if ref is None else np.degrees(ref)))
+    if not panels:
         raise InputError(f"{solution.problem}: no crank coordinate and no tracked variable to plot")
     x = crank_angle_deg(solution)
     xlabel = "crank angle (deg)"
     if x is None:
         x, xlabel = solution.time, "time (s)"
-    fig = Figure(figsize=(7, 2.6 * len(names) + 0.5), layout="constrained")
-    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False).ravel()
-    for ax, name in zip(axes, names):
-        y, label = _display(name, variable_values(solution, name))
+    fig = Figure(figsize=(7, 2.6 * len(panels) + 0.5), layout="constrained")
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False).ravel()
+    for ax, (y, label, ref) in zip(axes, panels):
         ax.plot(x, y, color="C0", lw=1.8, label="solution")
-        if name in references:
-            ref = np.broadcast_to(np.asarray(references[name], float), y.shape)
-            ax.plot(x, _display(name, ref)[0], "--", color="k", lw=1.2, label="reference")
+        if ref is not None:
+            ax.plot(x, ref, "--", color="k", lw=1.2, label="reference")
         ax.set_ylabel(label)
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.legend(loc="best", fontsize="small")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel(xlabel)

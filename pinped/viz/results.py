@@ -48,6 +48,36 @@ def goal_references(problem, solution) -> dict:
     return refs
 
 
+class _NodeColumns:
+    """``node.q(name)`` etc. as (N,) arrays of a solution, so a goal's node function can be
+    evaluated at every node at once."""
+
+    def __init__(self, solution):
+        self._sol = solution
+
+    def q(self, name):
+        return figures.variable_values(self._sol, f"q:{name}")
+
+    def v(self, name):
+        return figures.variable_values(self._sol, f"v:{name}")
+
+
+def pedal_angle_series(problem, solution) -> dict:
+    """{'pedal angle r': (values, reference)} (rad) for the pedaling problem: each foot's absolute
+    angle (:func:`pinped.problems.pedaling.pedal_angle`) against the Fourier reference of the crank
+    angle, the left foot's reference half a cycle later. Empty for other problems."""
+    setup = getattr(problem, "pedaling", None)
+    if setup is None:
+        return {}
+    from ..problems.pedaling import pedal_angle
+
+    nodes = _NodeColumns(solution)
+    crank = nodes.q("crank")
+    ref = goals.fourier(setup.reference)
+    return {f"pedal angle {side}": (np.asarray(pedal_angle(nodes, side), float), _evaluate(ref, crank + shift))
+            for side, shift in (("r", 0.0), ("l", np.pi))}
+
+
 def newton_pattern(problem):
     """The structural pattern of the Newton matrix of ``problem`` as the Newton solver builds it."""
     from ..solvers.newton import NewtonOptions, _Saddle
@@ -71,8 +101,9 @@ def plot_results(result_dir, out_dir=None, emg=None, side="r") -> tuple:
         notes.append("activations: the solution has no muscles")
     problem = rebuild_problem(sol)
     refs = goal_references(problem, sol) if problem is not None else {}
-    if "crank" in sol.coordinate_names or refs:
-        written += figures.save_figure(figures.tracking_figure(sol, refs), out / "tracking")
+    series = pedal_angle_series(problem, sol) if problem is not None else {}
+    if "crank" in sol.coordinate_names or refs or series:
+        written += figures.save_figure(figures.tracking_figure(sol, refs, series), out / "tracking")
     else:
         notes.append("tracking: no crank coordinate and no tracked variable")
     written += figures.save_figure(figures.convergence_figure(sol), out / "convergence")
