@@ -7,7 +7,7 @@ numeric parameter scaled to [0, 1] over the sweep, each string parameter one-hot
 between values). Edges join every point to its 2d nearest neighbours (d: normalized dimensions);
 the root of each connected group is the point nearest its centroid (solved cold, from the problem's
 own guess) and every other point's parent is its neighbour on the path from the root with the
-least sum of squared steps (``scipy.sparse.csgraph.dijkstra``): a chain of nearest neighbours
+least sum of cubed steps (``scipy.sparse.csgraph.dijkstra``): a chain of nearest neighbours
 rather than one long jump, which would cost as little with plain lengths. A point starts from the Solution of its nearest converged
 ancestor (its parent unless that failed) and, if the warm start does not converge, once more cold;
 its ``iterations`` are the Newton iterations of both attempts. Points are solved root outwards, so
@@ -107,7 +107,7 @@ def plan(spec, warm_start=True):
     X = coordinates(spec)
     k = min(n - 1, 2 * X.shape[1])
     dist, nb = cKDTree(X).query(X, k + 1)
-    G = coo_matrix((dist[:, 1:].ravel() ** 2 + 1e-12, (np.repeat(np.arange(n), k), nb[:, 1:].ravel())),
+    G = coo_matrix((dist[:, 1:].ravel() ** 3 + 1e-12, (np.repeat(np.arange(n), k), nb[:, 1:].ravel())),
                    shape=(n, n)).tocsr()
     G = G.maximum(G.T)
     _, label = connected_components(G, directed=False)
