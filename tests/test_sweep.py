@@ -259,7 +259,8 @@ def test_cli_sweep_and_sweep_plot(tmp_path):
     out = tmp_path / "out"
     r = CliRunner().invoke(main, ["sweep", str(f), "--out", str(out), "--workers", "0", "--quiet"])
     assert r.exit_code == 0, r.output
-    assert "2 of 2 points finished (2 solved now, 0 from an earlier run), 2 converged, 0 failed" in r.output
+    assert "2 of 2 points finished (2 solved now in " in r.output
+    assert "per minute), 0 from an earlier run), 2 converged, 0 failed" in r.output
     assert (out / "sweep.png").stat().st_size > 1000 and (out / "spec.toml").read_text() == f.read_text()
     r = CliRunner().invoke(main, ["sweep", str(f), "--out", str(out), "--workers", "0"])
     assert r.exit_code == 0 and "(0 solved now, 2 from an earlier run)" in r.output

@@ -63,7 +63,9 @@ def sweep_cmd(spec, out, workers, scheduler, no_warm_start, limit, quiet):
     n = len(s.points)
     done = len(res.rows)
     pending = f"; {res.pending} still to solve (rerun to continue)" if res.pending else ""
-    click.echo(f"{done} of {n} points finished ({len(res.solved)} solved now, {len(res.skipped)} from an "
+    rate = (f" in {res.elapsed_s:.1f} s ({60 * len(res.solved) / res.elapsed_s:.1f} per minute)"
+            if res.solved else "")
+    click.echo(f"{done} of {n} points finished ({len(res.solved)} solved now{rate}, {len(res.skipped)} from an "
                f"earlier run), {done - len(res.failed)} converged, {len(res.failed)} failed{pending}; "
                f"{res.iterations} Newton iterations in all ({'cold starts' if no_warm_start else 'warm starts'}). "
                f"Table {out / 'sweep.csv'}{figure}.")

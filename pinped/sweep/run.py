@@ -61,13 +61,16 @@ class Outcome:
 
 @dataclass
 class SweepResult:
-    """rows: sweep.csv rows of the finished points in spec order; solved: point ids solved now."""
+    """rows: sweep.csv rows of the finished points in spec order; solved / skipped: point ids
+    solved in this run / saved by an earlier one; pending: points left (``limit``); elapsed_s: wall
+    time of this run, engine start included."""
 
     out: Path
     rows: list
     solved: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
     pending: int = 0
+    elapsed_s: float = 0.0
 
     @property
     def iterations(self) -> int:
@@ -249,6 +252,7 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
     or a LocalCluster of ``workers`` processes). Returns the finished rows and what was solved."""
     from tqdm import tqdm
 
+    t0 = time.perf_counter()
     out = Path(out)
     n = len(spec.points)
     ids = [spec.point_id(i) for i in range(n)]
@@ -290,7 +294,8 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
         bar.close()
     if rows:
         write_csv(out / "sweep.csv", [rows[j] for j in sorted(rows)], lead)
-    return SweepResult(out, [rows[j] for j in sorted(rows)], solved, skipped, n - len(rows))
+    return SweepResult(out, [rows[j] for j in sorted(rows)], solved, skipped, n - len(rows),
+                       time.perf_counter() - t0)
 
 
 def _resolve(i, parent, rows):
