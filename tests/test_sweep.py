@@ -75,6 +75,7 @@ def client():
     ("[grid]\ncadence_rpm = [50.0]\n[solver]\nmax_iter = 2.5\n", "solver.max_iter"),
     ("[grid]\ncadence_rpm = [50.0]\n[plot]\nx = \"torque_bound\"\n", "plot.x"),
     ("[grid]\ncadence_rpm = [50.0]\nextra = 1\n", "grid.extra"),
+    ("[grid]\ncadence_rpm = [50.0]\n[continuation]\nwarm_max_iter = 0\n", "continuation.warm_max_iter"),
     ("nodes = 21\n", "nodes"),
     ("[options]\nnodes = 21\n", "no points"),
     ("[grid]\ncadence_rpm = [50.0, 50.0]\n", "the same"),

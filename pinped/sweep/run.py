@@ -9,8 +9,12 @@ the root of each connected group is the point nearest its centroid (solved cold,
 own guess) and every other point's parent is its neighbour on the path from the root with the
 least sum of cubed steps (``scipy.sparse.csgraph.dijkstra``): a chain of nearest neighbours
 rather than one long jump, which would cost as little with plain lengths. A point starts from the Solution of its nearest converged
-ancestor (its parent unless that failed) and, if the warm start does not converge, once more cold;
-its ``iterations`` are the Newton iterations of both attempts. Points are solved root outwards, so
+ancestor (its parent unless that failed) and, if the warm start has not converged after
+``warm_max_iter`` iterations (spec ``[continuation]``, default 20), once more cold; its
+``iterations`` are the Newton iterations of both attempts. Newton converges in a few iterations
+from a neighbour inside its basin; a longer warm start is a stall (docs/sweeps.md: loosening a
+torque bound stalls the |E|^2 line search with the neighbour's multipliers), and the budget bounds
+what it costs. Points are solved root outwards, so
 each wave of the tree solves in parallel and a 1,000-point grid has depth ~ its radius, not 1,000.
 
 Engines: ``workers=0`` solves in this process, one point after another; otherwise Dask
@@ -33,7 +37,7 @@ import resource
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -129,7 +133,7 @@ def plan(spec, warm_start=True):
 def _settings(spec, i, warm_start):
     """What a point's result depends on; a saved point must match it to be reused."""
     return dict(problem=spec.problem, build_options=spec.build_options(i), solver_options=spec.solver,
-                warm_start=bool(warm_start))
+                warm_start=bool(warm_start), warm_max_iter=spec.warm_max_iter if warm_start else None)
 
 
 def _peak_rss_mb():
@@ -181,8 +185,9 @@ def solve_point(index, point, settings, parameters, parent) -> Outcome:
         opts = NewtonOptions(**settings["solver_options"], verbose=False)
         if seed is not None:
             start = f"warm:{seed_point}"
+            warm = replace(opts, max_iter=min(opts.max_iter, settings["warm_max_iter"]))
             try:
-                sol = solve(problem, initial_guess=seed, options=opts, nlp=nlp)
+                sol = solve(problem, initial_guess=seed, options=warm, nlp=nlp)
                 iters, wall = sol.iterations, sol.wall_time_s
             except PinpedError:  # e.g. a layout the seed does not fit: start cold instead
                 sol = None

@@ -18,6 +18,9 @@ torque_bound = 15.0
 [solver]                             # pinped.solvers.newton.NewtonOptions fields
 max_iter = 60
 
+[continuation]
+warm_max_iter = 20                   # a warm start taking longer is dropped for a cold start
+
 [plot]                               # the figure `pinped sweep` draws (defaults shown)
 x = "cadence_rpm"                    # first swept parameter
 y = "objective"
@@ -41,7 +44,9 @@ import numpy as np
 
 from ..errors import InputError, PinpedError
 
-TOP_KEYS = ("problem", "options", "grid", "points", "solver", "plot")
+TOP_KEYS = ("problem", "options", "grid", "points", "solver", "continuation", "plot")
+#: iterations a warm start may take before the point is solved cold instead (see pinped.sweep.run)
+WARM_MAX_ITER = 20
 PLOT_KEYS = ("x", "y", "hue")
 _SCALAR = (bool, int, float, str)
 
@@ -59,6 +64,7 @@ class Spec:
     points: tuple
     solver: dict
     plot: dict
+    warm_max_iter: int = WARM_MAX_ITER
 
     def build_options(self, i) -> dict:
         return {**self.options, **self.points[i]}
@@ -145,9 +151,10 @@ def load_spec(path) -> Spec:
     full = [{k: p[k] for k in parameters} for p in points]
     _check_unique(full, where)
     solver = _solver(_table(raw, "solver", where), where)
+    warm_max_iter = _continuation(_table(raw, "continuation", where), where)
     plot = _plot(_table(raw, "plot", where), parameters, where)
     return Spec(path, text, problem, {k: v for k, v in options.items() if k not in parameters},
-                parameters, tuple(full), solver, plot)
+                parameters, tuple(full), solver, plot, warm_max_iter)
 
 
 def _build_option_names(build):
@@ -221,6 +228,15 @@ def _solver(table, where):
             raise InputError(f"{where} key 'solver.{k}': expected a {types[k]}, got {v!r}")
         out[k] = float(v) if types[k] in ("float", float) else v
     return out
+
+
+def _continuation(table, where):
+    for k, v in table.items():
+        if k != "warm_max_iter":
+            raise InputError(f"{where} key 'continuation.{k}': the only key is warm_max_iter")
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise InputError(f"{where} key 'continuation.warm_max_iter': expected an integer >= 1, got {v!r}")
+    return table.get("warm_max_iter", WARM_MAX_ITER)
 
 
 def _plot(table, parameters, where):
