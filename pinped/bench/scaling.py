@@ -1,0 +1,195 @@
+"""``pinped bench scaling``: second-order collocation against the numerical-gradient (shooting)
+method on the simplified pedaling problem, solution time against node count (Kaplan & Heegaard
+2001, section 5, Fig. 2).
+
+For each node count, in this order and in the same process:
+
+1. the initial point: :func:`~pinped.problems.simple_pedaling.constant_speed_guess` with its torques
+   clipped to the torque bounds; those clipped torques are the initial controls of BOTH methods
+   (the shooting method has no other unknowns; L-BFGS-B would clip them anyway);
+2. collocation: :func:`pinped.api.solve` with pinped's Newton solver, default options (stops when
+   |E|_inf <= 1e-9, E the gradient of the augmented Lagrangian);
+3. shooting: :func:`pinped.solvers.shooting.solve_shooting`, L-BFGS-B with forward-difference
+   gradients; it counts as finished once its objective is <= (1 + 1e-3) x the collocation optimum
+   at the same node count (L-BFGS-B's own ftol/gtol tests are off), or stops at the iteration or
+   wall-time cap (column ``shooting_capped``), or when L-BFGS-B gives up (``shooting_status``).
+
+Times are wall-clock seconds of one run each, set-up included (building the transcription or the
+shooting functions); CPU seconds of the process are recorded beside them. Writes DIR/scaling.csv,
+DIR/scaling.png, DIR/summary.json (slope of log collocation time against log nodes, caps,
+versions) and prints the table.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import platform
+import time
+
+import click
+import numpy as np
+
+from ..commands.bench import bench
+from ..errors import InputError
+from ..io import atomic
+
+#: the shooting run is finished when its objective is within this relative distance of the collocation optimum
+RELATIVE_TARGET = 1e-3
+FULL_NODES = "21,51,101,201,301"
+QUICK_NODES = "11,21"
+CSV_COLUMNS = ("nodes", "collocation_unknowns", "shooting_unknowns", "collocation_iterations",
+               "shooting_iterations", "collocation_s", "shooting_s", "ratio", "collocation_objective",
+               "shooting_objective", "shooting_target", "shooting_capped", "shooting_status",
+               "collocation_converged", "collocation_primal_unknowns", "shooting_evaluations",
+               "shooting_failed_evaluations", "shooting_integrations", "collocation_cpu_s", "shooting_cpu_s")
+
+
+def _parse_nodes(text):
+    try:
+        nodes = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise InputError(f"--nodes '{text}': expected comma-separated integers, e.g. {FULL_NODES}") from None
+    if not nodes or min(nodes) < 3:
+        raise InputError(f"--nodes '{text}': need node counts >= 3")
+    return nodes
+
+
+def run_one(nodes, max_time_s, max_iter):
+    """Both methods at one node count; returns a CSV row (dict)."""
+    from ..api import solve
+    from ..problems.simple_pedaling import constant_speed_guess, simple_pedaling
+    from ..solvers.newton import NewtonOptions
+    from ..solvers.shooting import ShootingOptions, initial_controls, solve_shooting
+
+    problem = simple_pedaling(nodes=nodes)
+    lay = problem.layout
+    x0 = constant_speed_guess(problem).reshape(nodes, lay.size)
+    U0 = initial_controls(problem, x0.ravel())
+    x0[:, lay.u] = U0
+
+    c0 = time.process_time()
+    sol = solve(problem, initial_guess=x0.ravel(), options=NewtonOptions(verbose=False))
+    coll_cpu = time.process_time() - c0
+    target = sol.objective * (1 + RELATIVE_TARGET) if sol.converged else None
+
+    c0 = time.process_time()
+    res = solve_shooting(problem, U0, ShootingOptions(target=target, max_time_s=max_time_s, max_iter=max_iter,
+                                                      ftol=0.0, gtol=0.0))
+    shoot_cpu = time.process_time() - c0
+    return dict(
+        nodes=nodes, collocation_unknowns=sol.unknowns, shooting_unknowns=res.unknowns,
+        collocation_iterations=sol.iterations, shooting_iterations=res.iterations,
+        collocation_s=sol.wall_time_s, shooting_s=res.wall_time_s, ratio=res.wall_time_s / sol.wall_time_s,
+        collocation_objective=sol.objective, shooting_objective=res.objective,
+        shooting_target=target if target is not None else float("nan"), shooting_capped=res.capped,
+        shooting_status=res.status, collocation_converged=sol.converged,
+        collocation_primal_unknowns=sol.primal_unknowns, shooting_evaluations=res.evaluations,
+        shooting_failed_evaluations=res.failed_evaluations, shooting_integrations=res.integrations,
+        collocation_cpu_s=coll_cpu, shooting_cpu_s=shoot_cpu)
+
+
+def loglog_slope(nodes, seconds):
+    """Least-squares slope of log(seconds) against log(nodes); None with fewer than 2 points."""
+    if len(nodes) < 2:
+        return None
+    return float(np.polyfit(np.log(nodes), np.log(seconds), 1)[0])
+
+
+def csv_text(rows):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def table_text(rows):
+    head = (f"{'nodes':>5} {'coll unk':>8} {'shoot unk':>9} {'coll it':>7} {'shoot it':>8} {'coll s':>8} "
+            f"{'shoot s':>9} {'ratio':>8} {'coll J':>11} {'shoot J':>11}  shooting status")
+    lines = [head]
+    for r in rows:
+        lines.append(f"{r['nodes']:5d} {r['collocation_unknowns']:8d} {r['shooting_unknowns']:9d} "
+                     f"{r['collocation_iterations']:7d} {r['shooting_iterations']:8d} {r['collocation_s']:8.3f} "
+                     f"{r['shooting_s']:9.2f} {('>=' if r['shooting_capped'] else '') + format(r['ratio'], '.0f'):>8} "
+                     f"{r['collocation_objective']:11.6g} {r['shooting_objective']:11.6g}  {r['shooting_status']}")
+    return "\n".join(lines)
+
+
+def plot_png(rows, path):
+    """Normalized solution time (by the collocation time at the smallest node count), log scale,
+    against nodes: shooting (x, hollow where capped) and collocation (dots), as Fig. 2."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = np.array([r["nodes"] for r in rows])
+    tc = np.array([r["collocation_s"] for r in rows])
+    ts = np.array([r["shooting_s"] for r in rows])
+    capped = np.array([bool(r["shooting_capped"]) for r in rows])
+    ref = tc[np.argmin(n)]
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    ax.semilogy(n, ts / ref, "x-", color="C3", label="numerical gradient (shooting, L-BFGS-B)")
+    if capped.any():
+        ax.semilogy(n[capped], ts[capped] / ref, "o", mfc="none", color="C3", ms=10,
+                    label="shooting stopped at its cap (time is a lower bound)")
+    ax.semilogy(n, tc / ref, "o-", color="C0", label="second-order direct collocation")
+    for ni, a, b in zip(n, ts / ref, ts / tc):
+        ax.annotate(f"{b:.0f}x", (ni, a), textcoords="offset points", xytext=(4, 6), fontsize=8)
+    ax.set_xlabel("number of nodes")
+    ax.set_ylabel(f"solution time / collocation time at {n.min()} nodes")
+    ax.set_title("Simplified pedaling: solution time scaling")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="center right")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130)
+    plt.close(fig)
+    atomic.write_bytes(path, buf.getvalue())
+
+
+def _versions():
+    import casadi
+    import pinocchio
+    import scipy
+
+    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "casadi": casadi.__version__, "pinocchio": pinocchio.__version__, "cpus": os.cpu_count(),
+            "machine": platform.machine()}
+
+
+@bench.command("scaling")
+@click.option("--nodes", default=None, help=f"comma-separated node counts [default: {FULL_NODES}; --quick: {QUICK_NODES}]")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
+@click.option("--quick", is_flag=True, help="CI-sized run: small node counts, 20 s shooting cap")
+@click.option("--max-time", type=float, default=None,
+              help="shooting wall-time cap per node count, s [default: 1800; --quick: 20]")
+@click.option("--max-iter", type=int, default=100000, show_default=True, help="shooting L-BFGS-B iteration cap")
+def scaling_cmd(nodes, out, quick, max_time, max_iter):
+    """Collocation vs the numerical-gradient method on simple pedaling, as paper Fig. 2:
+    writes DIR/scaling.csv, DIR/scaling.png, DIR/summary.json and prints the table."""
+    node_list = _parse_nodes(nodes or (QUICK_NODES if quick else FULL_NODES))
+    cap = max_time if max_time is not None else (20.0 if quick else 1800.0)
+    if not cap > 0 or max_iter < 1:
+        raise InputError("--max-time and --max-iter must be positive")
+    rows = []
+    for n in node_list:
+        click.echo(f"nodes {n}: collocation, then shooting (cap {cap:g} s, {max_iter} iterations) ...")
+        rows.append(run_one(n, cap, max_iter))
+        r = rows[-1]
+        click.echo(f"  collocation {r['collocation_s']:.3f} s, J = {r['collocation_objective']:.8g}; shooting "
+                   f"{r['shooting_s']:.1f} s, J = {r['shooting_objective']:.8g} ({r['shooting_status']})")
+        atomic.write_text(os.path.join(out, "scaling.csv"), csv_text(rows))  # partial results survive
+    slope = loglog_slope([r["nodes"] for r in rows], [r["collocation_s"] for r in rows])
+    plot_png(rows, os.path.join(out, "scaling.png"))
+    atomic.write_json(os.path.join(out, "summary.json"), {
+        "collocation_loglog_slope": slope,
+        "shooting_loglog_slope": loglog_slope([r["nodes"] for r in rows], [r["shooting_s"] for r in rows]),
+        "relative_target": RELATIVE_TARGET, "shooting_max_time_s": cap, "shooting_max_iter": max_iter,
+        "nodes": node_list, "versions": _versions()})
+    click.echo(table_text(rows))
+    if slope is not None:
+        click.echo(f"collocation time ~ nodes^{slope:.2f} (least-squares slope of log time against log nodes)")
+    click.echo(f"results in {out}/ (scaling.csv, scaling.png, summary.json)")
