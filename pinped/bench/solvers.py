@@ -72,7 +72,7 @@ def _load(problem, nodes):
 
     try:
         entry = registry.get(problem)
-    except ModuleNotFoundError as e:
+    except ImportError as e:  # an entry whose module is not (yet) there
         raise InputError(f"problem '{problem}' is not available in this installation ({e})") from None
     return entry, entry.build(**({"nodes": nodes} if nodes else {}))
 
