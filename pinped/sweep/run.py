@@ -407,11 +407,19 @@ def dask_client(workers=2, scheduler=None):
         client = Client(cluster)
     try:
         _check_workers(client, scheduler or "the local cluster")
+        if cluster is not None:  # Ctrl-C reaches the whole process group: let this process stop them
+            client.run(_ignore_sigint)
         yield client
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _check_workers(client, where, timeout=60):
