@@ -12,7 +12,9 @@ For each node count, in this order and in the same process:
 3. shooting: :func:`pinped.solvers.shooting.solve_shooting`, L-BFGS-B with forward-difference
    gradients; it counts as finished once its objective is <= (1 + 1e-3) x the collocation optimum
    at the same node count (L-BFGS-B's own ftol/gtol tests are off), or stops at the iteration or
-   wall-time cap (column ``shooting_capped``), or when L-BFGS-B gives up (``shooting_status``).
+   wall-time cap (column ``shooting_capped``), or when L-BFGS-B gives up and a restart from its last
+   iterate makes no progress (``shooting_status`` 'L-BFGS-B: ...'). Only rows with
+   ``shooting_reached_target`` True time a solution; the others give the time until the cap or give-up.
 
 Times are wall-clock seconds of one run each, set-up included (building the transcription or the
 shooting functions); CPU seconds of the process are recorded beside them. Writes DIR/scaling.csv,
@@ -38,11 +40,14 @@ from ..io import atomic
 RELATIVE_TARGET = 1e-3
 FULL_NODES = "21,51,101,201,301"
 QUICK_NODES = "11,21"
+#: shooting wall-time caps per node count (s): full study, --quick
+FULL_CAP_S, QUICK_CAP_S = 1800.0, 8.0
 CSV_COLUMNS = ("nodes", "collocation_unknowns", "shooting_unknowns", "collocation_iterations",
                "shooting_iterations", "collocation_s", "shooting_s", "ratio", "collocation_objective",
-               "shooting_objective", "shooting_target", "shooting_capped", "shooting_status",
-               "collocation_converged", "collocation_primal_unknowns", "shooting_evaluations",
-               "shooting_failed_evaluations", "shooting_integrations", "collocation_cpu_s", "shooting_cpu_s")
+               "shooting_objective", "shooting_target", "shooting_reached_target", "shooting_capped",
+               "shooting_status", "collocation_converged", "collocation_primal_unknowns", "shooting_evaluations",
+               "shooting_failed_evaluations", "shooting_restarts", "shooting_integrations", "collocation_cpu_s",
+               "shooting_cpu_s")
 
 
 def _parse_nodes(text):
@@ -82,10 +87,12 @@ def run_one(nodes, max_time_s, max_iter):
         collocation_iterations=sol.iterations, shooting_iterations=res.iterations,
         collocation_s=sol.wall_time_s, shooting_s=res.wall_time_s, ratio=res.wall_time_s / sol.wall_time_s,
         collocation_objective=sol.objective, shooting_objective=res.objective,
-        shooting_target=target if target is not None else float("nan"), shooting_capped=res.capped,
+        shooting_target=target if target is not None else float("nan"),
+        shooting_reached_target=res.reached_target, shooting_capped=res.capped,
         shooting_status=res.status, collocation_converged=sol.converged,
         collocation_primal_unknowns=sol.primal_unknowns, shooting_evaluations=res.evaluations,
-        shooting_failed_evaluations=res.failed_evaluations, shooting_integrations=res.integrations,
+        shooting_failed_evaluations=res.failed_evaluations, shooting_restarts=res.restarts,
+        shooting_integrations=res.integrations,
         collocation_cpu_s=coll_cpu, shooting_cpu_s=shoot_cpu)
 
 
@@ -161,17 +168,18 @@ def _versions():
 
 
 @bench.command("scaling")
-@click.option("--nodes", default=None, help=f"comma-separated node counts [default: {FULL_NODES}; --quick: {QUICK_NODES}]")
+@click.option("--nodes", default=None,
+              help=f"comma-separated node counts [default: {FULL_NODES}; --quick: {QUICK_NODES}]")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
-@click.option("--quick", is_flag=True, help="CI-sized run: small node counts, 20 s shooting cap")
+@click.option("--quick", is_flag=True, help=f"CI-sized run: nodes {QUICK_NODES}, {QUICK_CAP_S:g} s shooting cap")
 @click.option("--max-time", type=float, default=None,
-              help="shooting wall-time cap per node count, s [default: 1800; --quick: 20]")
+              help=f"shooting wall-time cap per node count, s [default: {FULL_CAP_S:g}; --quick: {QUICK_CAP_S:g}]")
 @click.option("--max-iter", type=int, default=100000, show_default=True, help="shooting L-BFGS-B iteration cap")
 def scaling_cmd(nodes, out, quick, max_time, max_iter):
     """Collocation vs the numerical-gradient method on simple pedaling, as paper Fig. 2:
     writes DIR/scaling.csv, DIR/scaling.png, DIR/summary.json and prints the table."""
     node_list = _parse_nodes(nodes or (QUICK_NODES if quick else FULL_NODES))
-    cap = max_time if max_time is not None else (20.0 if quick else 1800.0)
+    cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
     if not cap > 0 or max_iter < 1:
         raise InputError("--max-time and --max-iter must be positive")
     rows = []

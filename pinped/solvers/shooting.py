@@ -10,10 +10,11 @@ position, velocity and acceleration level) for every variable the initial condit
 step k -> k+1 solves the node equations of node k+1 together with the trapezoidal defects of
 interval k (rows taken from the transcription's linear constraints ``A``) for every non-control
 variable of node k+1. Each step is solved to a scaled residual <= ``newton_tol`` (1e-11, relative
-to the largest terms, see ``_Residual.error``), then corrected once more (to rounding level). The trajectory is then a point x(U) where every collocation constraint holds to that tolerance,
-and the cost is the transcription's objective at x(U) (same goals and quadrature weights): the
-shooting method and the collocation minimize the same discrete cost over the same feasible set, only
-the unknowns differ. The tests check both (constraint violation ~1e-11, costs equal to rounding).
+to the largest terms, see ``_Residual.error``), then corrected once more (to rounding level). The
+trajectory is then a point x(U) where every collocation constraint holds to that tolerance, and the
+cost is the transcription's objective at x(U) (same goals and quadrature weights): the shooting
+method and the collocation minimize the same discrete cost over the same feasible set, only the
+unknowns differ. The tests check both (constraint violation <= 1e-9, costs equal to rounding).
 
 Step solvers. A plain integration (:meth:`Shooting.simulate`) uses Newton on the independent
 coordinate and speed only, every iterate projected on the node equations (position closure by
@@ -45,7 +46,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import minimize
+from scipy.optimize import brentq, minimize
 
 from ..errors import ProblemError, SolverError
 from ..goals import NodeSymbols
@@ -96,7 +97,8 @@ def _check_supported(problem):
     lay = problem.layout
     state_bounds = [nm for nm in problem.bounds if not nm.startswith("u:")]
     if state_bounds:
-        raise ProblemError(f"{where}: the shooting baseline cannot impose state bounds ({', '.join(state_bounds)})")
+        raise ProblemError(f"{where}: the shooting baseline cannot impose state bounds "
+                           f"({', '.join(state_bounds)})")
     names = problem.model.coordinate_names
     need = {f"{k}:{names[i]}" for i in problem.model.independent for k in ("q", "v")}
     missing = sorted(need - set(problem.initial_values))
@@ -111,6 +113,8 @@ FD_STEP = float(np.sqrt(np.finfo(float).eps))
 #: objective (with a zero gradient) reported to L-BFGS-B for controls whose implicit steps have no
 #: solution (e.g. the crank driven backwards so fast that a step folds): its line search then backs off
 FAILED_OBJECTIVE = 1e10
+#: last-resort scan of a step (see Shooting._step_scan): half-width (rad/s or m/s) and points a side
+SCAN_SPAN, SCAN_POINTS = 20.0, 80
 #: a trusted prediction must land within this distance of the solution (rad or m), else the robust path
 TRUST_RADIUS = 1e-2
 
@@ -271,7 +275,8 @@ class Shooting:
         self._dep = np.setdiff1d(np.arange(n), self._ind)
         self.integrations = 0  # forward integrations (full or partial)
         self.node_solves = 0  # node solves, summed over all integrations
-        self.fallbacks = 0  # steps that needed the projected Newton method
+        self.fallbacks = 0  # perturbed steps that needed the robust solver
+        self.scans = 0  # steps that needed the last-resort scan
 
     # ---- one node ---------------------------------------------------------------------------------
     def _project(self, w):
@@ -369,6 +374,66 @@ class Shooting:
         raise SolverError(f"shooting integrator: a step did not converge to a scaled residual <= {self.tol:g} "
                           f"in {self.max_iter} iterations (residual {err:.2e})")
 
+    def _step_solve(self, w_pred, w_prev):
+        """:meth:`_step_robust` from w_pred; failing that, from w_pred's independent coordinates
+        and speeds with node k's dependent coordinates; failing that, :meth:`_step_scan`."""
+        try:
+            return self._step_robust(w_pred, w_prev)
+        except SolverError:
+            pass
+        lay = self.layout
+        ind = np.concatenate([lay.q.start + self._ind, lay.v.start + self._ind, self.ctrl])
+        w2 = w_prev.copy()
+        w2[ind] = w_pred[ind]
+        try:
+            return self._step_robust(w2, w_prev)
+        except SolverError:
+            self.scans += 1
+            return self._step_scan(w_pred, w_prev)
+
+    def _step_scan(self, w_pred, w_prev):
+        """Last resort, one independent coordinate: the defects reduce to one equation in the
+        independent speed v of node k+1 (q = q_k + h/2 (v_k + v) solves the position defect). March v
+        outward from the prediction on both sides (each point projected from its neighbour, so the
+        closures follow continuously), over +-SCAN_SPAN in SCAN_POINTS steps a side, bracket the sign
+        changes of the speed defect and take the root nearest the prediction (brentq), then polish
+        by :meth:`_step_robust`. On coarse grids the step across a leg's full extension can have its
+        only root far from the prediction (a fold of the step equations)."""
+        if len(self._ind) != 1:
+            raise SolverError("shooting integrator: a step did not converge (no scan with several "
+                              "independent coordinates)")
+        lay, h = self.layout, self.nlp.h
+        iq, iv, ia = (sl.start + self._ind[0] for sl in (lay.q, lay.v, lay.qdd))
+        qk, vk, ak = w_prev[iq], w_prev[iv], w_prev[ia]
+
+        def point(v, start):
+            w = start.copy()
+            w[iv], w[iq] = v, qk + 0.5 * h * (vk + v)
+            w = self._project(w)
+            return w, v - vk - 0.5 * h * (ak + w[ia])
+
+        v0 = w_pred[iv]
+        dv = SCAN_SPAN / SCAN_POINTS
+        w0, r0 = point(v0, w_pred)
+        sides = [[v0, w0, r0], [v0, w0, r0]]  # last point marched on the + and - side
+        for i in range(1, SCAN_POINTS + 1):
+            for side, sign in zip(sides, (1.0, -1.0)):
+                if side is None or side[0] is None:
+                    continue
+                v = v0 + sign * i * dv
+                try:
+                    w, r = point(v, side[1])
+                except SolverError:
+                    side[0] = None  # the closures cannot follow further on this side
+                    continue
+                if np.sign(r) != np.sign(side[2]):
+                    start = side[1]
+                    root = brentq(lambda x: point(x, start)[1], min(v, side[0]), max(v, side[0]), xtol=1e-13)
+                    return self._step_robust(point(root, start)[0], w_prev)
+                side[:] = [v, w, r]
+        raise SolverError(f"shooting integrator: the step equations have no root within {SCAN_SPAN:g} rad/s "
+                          f"of the predicted speed")
+
     def _step_near(self, w_pred, w_prev, Jinv):
         """Node k+1 predicted from a neighbouring trajectory: simplified Newton on all non-control
         variables with that trajectory's inverse step Jacobian ``Jinv``, always at least one
@@ -404,18 +469,12 @@ class Shooting:
         nf = len(self._step.cols)
         Jinv = np.zeros((self.N, nf, nf))
         W[0] = self._initial_node(U[0])
-        ind = np.concatenate([lay.q.start + self._ind, lay.v.start + self._ind])
         for k in range(1, self.N):
             w = W[k - 1].copy()
             w[lay.q] += h * W[k - 1, lay.v] + 0.5 * h * h * W[k - 1, lay.qdd]
             w[lay.v] += h * W[k - 1, lay.qdd]
             w[self.ctrl] = U[k]
-            try:
-                W[k], J = self._step_robust(w, W[k - 1])
-            except SolverError:  # retry with the dependent coordinates of node k-1 as the start
-                w2 = W[k - 1].copy()
-                w2[ind], w2[self.ctrl] = w[ind], U[k]
-                W[k], J = self._step_robust(w2, W[k - 1])
+            W[k], J = self._step_solve(w, W[k - 1])
             Jinv[k] = np.linalg.inv(J)
         self.integrations += 1
         self.node_solves += self.N
@@ -438,7 +497,7 @@ class Shooting:
             wk = self._step_near(w, W[k - 1], Jinv[k])
             if wk is None:
                 self.fallbacks += 1
-                wk = self._step_robust(w, W[k - 1])[0]
+                wk = self._step_solve(w, W[k - 1])[0]
             W[k] = wk
         self.integrations += 1
         self.node_solves += self.N - max(start, 1) + (start == 0)
@@ -496,8 +555,10 @@ class ShootingOptions:
 @dataclass
 class ShootingResult:
     """U (N, nu) the last iterate; objective there; status one of 'target reached', 'iteration cap',
-    'time cap' or L-BFGS-B's own message; iterations (L-BFGS-B), evaluations (cost + gradient
-    evaluations), failed_evaluations (controls without a trajectory, see FAILED_OBJECTIVE),
+    'time cap' or 'L-BFGS-B: <its message>' (it converged by its own tests, or gave up and a restart
+    made no progress); iterations (L-BFGS-B, over all restarts), evaluations (cost + gradient
+    evaluations), failed_evaluations (controls without a trajectory, see FAILED_OBJECTIVE), restarts
+    (of L-BFGS-B from its last iterate after it stopped on its own with progress),
     integrations (forward integrations incl. partial ones); history [(s, objective)] per iteration."""
 
     U: np.ndarray
@@ -508,6 +569,7 @@ class ShootingResult:
     iterations: int
     evaluations: int
     failed_evaluations: int
+    restarts: int
     integrations: int
     wall_time_s: float
     unknowns: int
@@ -524,7 +586,10 @@ def initial_controls(problem, x0):
 
 def solve_shooting(problem, U0, options=None, nlp=None) -> ShootingResult:
     """Minimize the problem's cost over the controls from U0 (N, nu) by L-BFGS-B with
-    forward-difference gradients. Wall time includes building the shooting functions."""
+    forward-difference gradients; when L-BFGS-B stops on its own (e.g. its line search fails at
+    controls without a trajectory) short of the target and caps, it is restarted from its last
+    iterate with a fresh memory, as long as that makes progress. Wall time includes building the
+    shooting functions."""
     o = options or ShootingOptions()
     t0 = time.perf_counter()
     sh = Shooting(problem, nlp, newton_tol=o.newton_tol, fd_step=o.fd_step)
@@ -532,6 +597,7 @@ def solve_shooting(problem, U0, options=None, nlp=None) -> ShootingResult:
     if u0.size != sh.N * sh.nu:
         raise ProblemError(f"initial controls: {u0.size} values, the problem has {sh.N * sh.nu}")
     evals, failures = [0], [0]
+    restarts = 0
     history = []
     state = {"stop": None}
 
@@ -557,18 +623,29 @@ def solve_shooting(problem, U0, options=None, nlp=None) -> ShootingResult:
 
     f0 = sh.cost(u0)
     history.append((time.perf_counter() - t0, f0))
+    x, f, nit, status = u0, f0, 0, None
     if o.target is not None and f0 <= o.target:
-        res_x, res_f, nit, status = u0, f0, 0, "target reached"
-    else:
-        res = minimize(fun, u0, jac=True, method="L-BFGS-B", bounds=list(zip(sh.lower, sh.upper)),
-                       callback=callback, options=dict(maxiter=o.max_iter, maxfun=10 ** 9, ftol=o.ftol,
-                                                       gtol=o.gtol, maxcor=o.memory))
-        res_x, res_f, nit = res.x, float(res.fun), int(res.nit)
-        status = state["stop"] or ("iteration cap" if nit >= o.max_iter else str(res.message))
+        status = "target reached"
+    while status is None:  # L-BFGS-B, restarted from its last iterate while a restart makes progress
+        res = minimize(fun, x, jac=True, method="L-BFGS-B", bounds=list(zip(sh.lower, sh.upper)),
+                       callback=callback, options=dict(maxiter=o.max_iter - nit, maxfun=10 ** 9,
+                                                       ftol=o.ftol, gtol=o.gtol, maxcor=o.memory))
+        nit += int(res.nit)
+        progress = float(res.fun) < f
+        if float(res.fun) <= f:
+            x, f = np.asarray(res.x), float(res.fun)
+        if state["stop"]:
+            status = state["stop"]
+        elif nit >= o.max_iter:
+            status = "iteration cap"
+        elif res.success or not progress or time.perf_counter() - t0 >= o.max_time_s:
+            status = f"L-BFGS-B: {res.message}" if res.success or not progress else "time cap"
+        else:
+            restarts += 1
     wall = time.perf_counter() - t0
-    return ShootingResult(U=np.asarray(res_x).reshape(sh.N, sh.nu), objective=res_f, status=status,
+    return ShootingResult(U=x.reshape(sh.N, sh.nu), objective=f, status=status,
                           reached_target=status == "target reached",
                           capped=status in ("iteration cap", "time cap"), iterations=nit,
-                          evaluations=evals[0] + 1,
-                          failed_evaluations=failures[0], integrations=sh.integrations, wall_time_s=wall,
-                          unknowns=sh.N * sh.nu, history=history)
+                          evaluations=evals[0] + 1, failed_evaluations=failures[0], restarts=restarts,
+                          integrations=sh.integrations, wall_time_s=wall, unknowns=sh.N * sh.nu,
+                          history=history)
