@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from fd import fd_jacobian, step_tolerance
+from fd import fd_jacobian
 from pinped.api import solve
 from pinped.errors import ProblemError
 from pinped.problems.simple_pedaling import constant_speed_guess, simple_pedaling
@@ -66,12 +66,15 @@ def test_collocation_optimum_is_reproduced_by_integrating_its_controls(pedal):
 
 
 def test_central_differences_of_shooting_cost_match_collocation_reduced_gradient(pedal):
+    """The discrepancy is the O(h^2) truncation error of central differences: it falls 100-fold
+    from h = 1e-5 to 1e-6 (a different cost would leave a floor), down to 1e-5 of the gradient."""
     _, sh, U0 = pedal
     red = reduced_gradient(sh, U0)
-    h = 1e-5
-    central = fd_jacobian(sh.cost, U0.ravel(), h=h).ravel()
-    assert np.max(np.abs(central - red)) <= step_tolerance(h, np.max(np.abs(red))) * 1e-3
-    assert np.max(np.abs(red)) > 1e-6  # a point with a real gradient, not the optimum
+    scale = np.max(np.abs(red))
+    assert scale > 1e-6  # a point with a real gradient, not the optimum
+    err = {h: np.max(np.abs(fd_jacobian(sh.cost, U0.ravel(), h=h).ravel() - red)) for h in (1e-5, 1e-6)}
+    assert err[1e-6] <= 1e-5 * scale
+    assert 50 <= err[1e-5] / err[1e-6] <= 200
 
 
 def test_forward_difference_gradient_error_is_its_first_order_term(pedal):

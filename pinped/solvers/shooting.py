@@ -196,9 +196,10 @@ def _square_blocks(A):
     graph = csr_matrix(np.block([[np.zeros((m, m)), nz], [nz.T, np.zeros((n, n))]]))
     k, label = connected_components(graph, directed=False)
     blocks = [(np.flatnonzero(label[:m] == i), np.flatnonzero(label[m:] == i)) for i in range(k)]
+    blocks = [(r, c) for r, c in blocks if len(r) or len(c)]
     if any(len(r) != len(c) for r, c in blocks):
         return [(np.arange(m), np.arange(n))]
-    return [(r, c) for r, c in blocks if len(r)]
+    return blocks
 
 
 def _newton(res, w, args, tol, max_iter):
@@ -266,6 +267,7 @@ class Shooting:
             Jphi = ca.jacobian(phi, qs)
             self._kin = _Buffered(ca.Function("shoot_closure", [qs, vs], [
                 phi, ca.densify(Jphi), ca.densify(ca.jtimes(Jphi @ vs, qs, vs))]))
+            self._closure_jacobian = _Buffered(ca.Function("shoot_closure_jacobian", [qs], [ca.densify(Jphi)]))
         self._lower = np.tril_indices(n, -1)
         self._branch = self._blocks = None  # assembly branch of the initial node (see _check_branch)
         self._B = np.zeros((n, lay.nt))
@@ -320,9 +322,17 @@ class Shooting:
         Jd = J[:, self._dep]
         if self._branch is None:
             self._blocks = _square_blocks(Jd)
-            self._branch = [np.sign(np.linalg.det(Jd[np.ix_(r, c)])) for r, c in self._blocks]
-        elif any(np.sign(np.linalg.det(Jd[np.ix_(r, c)])) != s for (r, c), s in zip(self._blocks, self._branch)):
+            self._branch = self._block_signs(Jd)
+        elif self._block_signs(Jd) != self._branch:
             raise SolverError("shooting integrator: the motion leaves the initial assembly branch")
+
+    def _block_signs(self, Jd):
+        signs = []
+        for r, c in self._blocks:
+            B = Jd[r][:, c]
+            det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0] if B.shape == (2, 2) else np.linalg.det(B)
+            signs.append(np.sign(det))
+        return signs
 
     def _initial_node(self, u0):
         model, lay = self.problem.model, self.layout
@@ -453,7 +463,7 @@ class Shooting:
                 if np.max(np.abs(w[lay.q] - w_pred[lay.q])) > TRUST_RADIUS:
                     return None
                 if self._kin is not None:
-                    self._check_branch(self._kin(w[lay.q], w[lay.v])[1])
+                    self._check_branch(self._closure_jacobian(w[lay.q])[0])
                 return w
             prev = err
         return None
