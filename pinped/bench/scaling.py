@@ -17,7 +17,8 @@ For each node count, in this order and in the same process:
    ``shooting_reached_target`` True time a solution; the others give the time until the cap or give-up.
 
 Times are wall-clock seconds of one run each, set-up included (building the transcription or the
-shooting functions); CPU seconds of the process are recorded beside them. Writes DIR/scaling.csv,
+shooting functions), after one untimed warm-up solve by each method on 5 nodes; CPU seconds of the
+process are recorded beside them. Writes DIR/scaling.csv,
 DIR/scaling.png, DIR/summary.json (slope of log collocation time against log nodes, caps,
 versions) and prints the table.
 """
@@ -33,7 +34,7 @@ import click
 import numpy as np
 
 from ..commands.bench import bench
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..io import atomic
 
 #: the shooting run is finished when its objective is within this relative distance of the collocation optimum
@@ -41,7 +42,7 @@ RELATIVE_TARGET = 1e-3
 FULL_NODES = "21,51,101,201,301"
 QUICK_NODES = "11,21"
 #: shooting wall-time caps per node count (s): full study, --quick
-FULL_CAP_S, QUICK_CAP_S = 1800.0, 8.0
+FULL_CAP_S, QUICK_CAP_S = 1800.0, 4.0
 CSV_COLUMNS = ("nodes", "collocation_unknowns", "shooting_unknowns", "collocation_iterations",
                "shooting_iterations", "collocation_s", "shooting_s", "ratio", "collocation_objective",
                "shooting_objective", "shooting_target", "shooting_reached_target", "shooting_capped",
@@ -94,6 +95,23 @@ def run_one(nodes, max_time_s, max_iter):
         shooting_failed_evaluations=res.failed_evaluations, shooting_restarts=res.restarts,
         shooting_integrations=res.integrations,
         collocation_cpu_s=coll_cpu, shooting_cpu_s=shoot_cpu)
+
+
+def warm_up():
+    """One untimed solve by each method on a 5-node problem, so that neither pays for first-call
+    costs (lazy imports, first CasADi and Pinocchio calls) inside the study."""
+    from ..api import solve
+    from ..problems.simple_pedaling import constant_speed_guess, simple_pedaling
+    from ..solvers.newton import NewtonOptions
+    from ..solvers.shooting import ShootingOptions, initial_controls, solve_shooting
+
+    problem = simple_pedaling(nodes=5)
+    x0 = constant_speed_guess(problem)
+    solve(problem, initial_guess=x0, options=NewtonOptions(verbose=False, max_iter=3))
+    try:
+        solve_shooting(problem, initial_controls(problem, x0), ShootingOptions(max_iter=2))
+    except SolverError:  # a warm-up only: the calls it made are what counts
+        pass
 
 
 def loglog_slope(nodes, seconds):
@@ -182,6 +200,7 @@ def scaling_cmd(nodes, out, quick, max_time, max_iter):
     cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
     if not cap > 0 or max_iter < 1:
         raise InputError("--max-time and --max-iter must be positive")
+    warm_up()
     rows = []
     for n in node_list:
         click.echo(f"nodes {n}: collocation, then shooting (cap {cap:g} s, {max_iter} iterations) ...")
