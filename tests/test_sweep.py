@@ -134,6 +134,19 @@ def test_plan_chains_neighbours_from_the_middle(tmp_path):
     assert plan(s, warm_start=False) == ([0, 1, 2, 3, 4], [-1] * 5)
 
 
+def test_plan_with_more_roots_grows_shorter_trees(tmp_path):
+    s = load_spec(write_spec(tmp_path, "[grid]\ncadence_rpm = {start = 40, stop = 80, num = 41}\n"
+                                       "[continuation]\nroots = 4\n"))
+    order, parent = plan(s)
+    roots = [j for j, p in enumerate(parent) if p < 0]
+    assert len(roots) == 4 and 20 in roots and {0, 40} <= set(roots)  # centre, then the far ends
+    assert all(abs(j - p) == 1 for j, p in enumerate(parent) if p >= 0)
+    depth = {}
+    for j in order:
+        depth[j] = 0 if parent[j] < 0 else depth[parent[j]] + 1
+    assert max(depth.values()) == 10  # roots 0, 10, 20, 40 (farthest-point); one root: depth 20
+
+
 def test_plan_on_a_grid_steps_one_parameter_at_a_time(tmp_path):
     s = load_spec(write_spec(tmp_path, "[grid]\ncadence_rpm = [50.0, 60.0, 70.0, 80.0]\n"
                                        "torque_bound = [10.0, 12.0, 14.0]\n"))

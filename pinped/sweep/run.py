@@ -6,7 +6,8 @@ Continuation: with warm starts on, the points form a tree in normalized paramete
 numeric parameter scaled to [0, 1] over the sweep, each string parameter one-hot with distance 1
 between values). Edges join every point to its 2d nearest neighbours (d: normalized dimensions);
 the root of each connected group is the point nearest its centroid (solved cold, from the problem's
-own guess) and every other point's parent is its neighbour on the path from the root with the
+own guess; ``[continuation] roots = R`` adds roots, each the point farthest from the others, so that
+R trees grow in parallel) and every other point's parent is its neighbour on the path from the root with the
 least sum of cubed steps (``scipy.sparse.csgraph.dijkstra``): a chain of nearest neighbours
 rather than one long jump, which would cost as little with plain lengths. A point starts from the Solution of its nearest converged
 ancestor (its parent unless that failed) and, if the warm start has not converged after
@@ -15,7 +16,8 @@ ancestor (its parent unless that failed) and, if the warm start has not converge
 from a neighbour inside its basin; a longer warm start is a stall (docs/sweeps.md: loosening a
 torque bound stalls the |E|^2 line search with the neighbour's multipliers), and the budget bounds
 what it costs. Points are solved root outwards, so
-each wave of the tree solves in parallel and a 1,000-point grid has depth ~ its radius, not 1,000.
+each wave of the tree solves in parallel and a 1,000-point grid has depth ~ its radius, not 1,000
+(a one-parameter sweep has two chains per root: give it more roots to use more workers).
 
 Engines: ``workers=0`` solves in this process, one point after another; otherwise Dask
 (``dask.distributed``): a LocalCluster of ``workers`` processes (one thread each), or the existing
@@ -123,6 +125,11 @@ def plan(spec, warm_start=True):
         members = np.flatnonzero(label == c)
         centre = X[members].mean(axis=0)
         roots.append(int(min(members, key=lambda j: (np.linalg.norm(X[j] - centre), j))))
+    gap = np.min(np.linalg.norm(X[:, None, :] - X[roots][None], axis=2), axis=1)
+    while len(roots) < min(spec.roots, n):  # more trees: the point farthest from every root
+        j = int(np.argmax(gap))
+        roots.append(j)
+        gap = np.minimum(gap, np.linalg.norm(X - X[j], axis=1))
     d, pred, _ = dijkstra(G, directed=False, indices=roots, return_predecessors=True, min_only=True)
     order = sorted(range(n), key=lambda j: (d[j], j))
     return order, [int(p) if p >= 0 else -1 for p in pred]
@@ -133,7 +140,8 @@ def plan(spec, warm_start=True):
 def _settings(spec, i, warm_start):
     """What a point's result depends on; a saved point must match it to be reused."""
     return dict(problem=spec.problem, build_options=spec.build_options(i), solver_options=spec.solver,
-                warm_start=bool(warm_start), warm_max_iter=spec.warm_max_iter if warm_start else None)
+                warm_start=bool(warm_start), warm_max_iter=spec.warm_max_iter if warm_start else None,
+                roots=spec.roots if warm_start else None)
 
 
 def _peak_rss_mb():

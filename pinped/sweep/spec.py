@@ -20,6 +20,7 @@ max_iter = 60
 
 [continuation]
 warm_max_iter = 20                   # a warm start taking longer is dropped for a cold start
+roots = 1                            # cold-started points the warm starts spread from
 
 [plot]                               # the figure `pinped sweep` draws (defaults shown)
 x = "cadence_rpm"                    # first swept parameter
@@ -65,6 +66,7 @@ class Spec:
     solver: dict
     plot: dict
     warm_max_iter: int = WARM_MAX_ITER
+    roots: int = 1
 
     def build_options(self, i) -> dict:
         return {**self.options, **self.points[i]}
@@ -151,10 +153,10 @@ def load_spec(path) -> Spec:
     full = [{k: p[k] for k in parameters} for p in points]
     _check_unique(full, where)
     solver = _solver(_table(raw, "solver", where), where)
-    warm_max_iter = _continuation(_table(raw, "continuation", where), where)
+    cont = _continuation(_table(raw, "continuation", where), where)
     plot = _plot(_table(raw, "plot", where), parameters, where)
     return Spec(path, text, problem, {k: v for k, v in options.items() if k not in parameters},
-                parameters, tuple(full), solver, plot, warm_max_iter)
+                parameters, tuple(full), solver, plot, **cont)
 
 
 def _build_option_names(build):
@@ -231,12 +233,14 @@ def _solver(table, where):
 
 
 def _continuation(table, where):
+    out = dict(warm_max_iter=WARM_MAX_ITER, roots=1)
     for k, v in table.items():
-        if k != "warm_max_iter":
-            raise InputError(f"{where} key 'continuation.{k}': the only key is warm_max_iter")
+        if k not in out:
+            raise InputError(f"{where} key 'continuation.{k}': expected {' or '.join(out)}")
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise InputError(f"{where} key 'continuation.warm_max_iter': expected an integer >= 1, got {v!r}")
-    return table.get("warm_max_iter", WARM_MAX_ITER)
+            raise InputError(f"{where} key 'continuation.{k}': expected an integer >= 1, got {v!r}")
+        out[k] = v
+    return out
 
 
 def _plot(table, parameters, where):
