@@ -130,21 +130,31 @@ def csv_text(rows):
     return buf.getvalue()
 
 
+def _outcome(row):
+    """'solved' (shooting reached the target), 'capped' (time or iteration cap) or 'stalled'."""
+    return "solved" if row["shooting_reached_target"] else ("capped" if row["shooting_capped"] else "stalled")
+
+
 def table_text(rows):
     head = (f"{'nodes':>5} {'coll unk':>8} {'shoot unk':>9} {'coll it':>7} {'shoot it':>8} {'coll s':>8} "
-            f"{'shoot s':>9} {'ratio':>8} {'coll J':>11} {'shoot J':>11}  shooting status")
+            f"{'shoot s':>9} {'ratio':>8} {'coll J':>11} {'shoot J':>11}  shooting")
     lines = [head]
     for r in rows:
+        bound = "" if r["shooting_reached_target"] else ">="
         lines.append(f"{r['nodes']:5d} {r['collocation_unknowns']:8d} {r['shooting_unknowns']:9d} "
                      f"{r['collocation_iterations']:7d} {r['shooting_iterations']:8d} {r['collocation_s']:8.3f} "
-                     f"{r['shooting_s']:9.2f} {('>=' if r['shooting_capped'] else '') + format(r['ratio'], '.0f'):>8} "
-                     f"{r['collocation_objective']:11.6g} {r['shooting_objective']:11.6g}  {r['shooting_status']}")
+                     f"{r['shooting_s']:9.2f} {bound + format(r['ratio'], '.0f'):>8} "
+                     f"{r['collocation_objective']:11.6g} {r['shooting_objective']:11.6g}  "
+                     f"{_outcome(r)}: {r['shooting_status']}")
+    lines.append("ratio '>=': the shooting method did not reach the collocation optimum (capped or stalled); "
+                 "its time is a lower bound")
     return "\n".join(lines)
 
 
 def plot_png(rows, path):
     """Normalized solution time (by the collocation time at the smallest node count), log scale,
-    against nodes: shooting (x, hollow where capped) and collocation (dots), as Fig. 2."""
+    against nodes: shooting (x; circled where it did not reach the collocation optimum, its time
+    then a lower bound) and collocation (dots), as Fig. 2."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -153,21 +163,21 @@ def plot_png(rows, path):
     n = np.array([r["nodes"] for r in rows])
     tc = np.array([r["collocation_s"] for r in rows])
     ts = np.array([r["shooting_s"] for r in rows])
-    capped = np.array([bool(r["shooting_capped"]) for r in rows])
+    unsolved = np.array([not r["shooting_reached_target"] for r in rows])
     ref = tc[np.argmin(n)]
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     ax.semilogy(n, ts / ref, "x-", color="C3", label="numerical gradient (shooting, L-BFGS-B)")
-    if capped.any():
-        ax.semilogy(n[capped], ts[capped] / ref, "o", mfc="none", color="C3", ms=10,
-                    label="shooting stopped at its cap (time is a lower bound)")
+    if unsolved.any():
+        ax.semilogy(n[unsolved], ts[unsolved] / ref, "o", mfc="none", color="C3", ms=10,
+                    label="shooting stopped short of the optimum\n(capped or stalled: a lower bound)")
     ax.semilogy(n, tc / ref, "o-", color="C0", label="second-order direct collocation")
-    for ni, a, b in zip(n, ts / ref, ts / tc):
-        ax.annotate(f"{b:.0f}x", (ni, a), textcoords="offset points", xytext=(4, 6), fontsize=8)
+    for ni, a, b, u in zip(n, ts / ref, ts / tc, unsolved):
+        ax.annotate(f"{'>=' if u else ''}{b:.0f}x", (ni, a), textcoords="offset points", xytext=(4, 6), fontsize=8)
     ax.set_xlabel("number of nodes")
     ax.set_ylabel(f"solution time / collocation time at {n.min()} nodes")
     ax.set_title("Simplified pedaling: solution time scaling")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=7, loc="center right")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=130)
