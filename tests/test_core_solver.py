@@ -119,3 +119,28 @@ def test_cli_solve_writes_summary(tmp_path):
     assert s["converged"] is True and s["nodes"] == 21 and len(s["residual_history"]) == s["iterations"] + 1
     z = np.load(out / "solution.npz")
     assert z["q"].shape == (21, 5) and list(z["control_names"]) == ["tau_crank"]
+
+
+def _double_well(di_model, nodes=21):
+    """Cost int (q^2 - 1)^2 + 0.01 u^2 with q free: q = v = u = 0 is a stationary point where the
+    reduced Hessian is negative along q (a saddle of the NLP); the minima are near q = +-1."""
+    p = Problem(di_model, 1.0, nodes)
+    p.add_torque("slider")
+    p.add_goal(goals.Custom(lambda n: (n.q("slider") ** 2 - 1) ** 2, name="double_well"))
+    p.add_goal(goals.Effort(), 0.01)
+    return p
+
+
+def test_saddle_start_is_detected_and_left(di_model):
+    p = _double_well(di_model)
+    from pinped.transcription import Transcription
+
+    x0 = np.zeros(Transcription(p).n)  # E(x0) = 0 exactly: a stationary point
+    plain = solve(p, initial_guess=x0, options=NewtonOptions(verbose=False, check_inertia=False))
+    assert plain.converged and plain.iterations == 0 and np.all(plain.q == 0)
+    sol = solve(p, initial_guess=x0, options=QUIET)
+    assert sol.converged, sol.status
+    assert sol.extra["steps"]["escape"] >= 1
+    assert sol.extra["reduced_hessian_negative"] == 0
+    assert np.all(np.abs(np.abs(sol.q[:, 0]) - 1.0) < 0.1)  # in a well, not on the hump
+    assert sol.objective < plain.objective

@@ -68,3 +68,22 @@ class LinearSolver:
         if not np.all(np.isfinite(x)):
             raise SingularMatrix("non-finite solution of the Newton system")
         return x[self.iperm]
+
+
+def symmetric_inertia(A):
+    """(n_positive, n_negative, n_zero) of a symmetric sparse matrix and its factorization.
+
+    SuperLU with diagonal pivoting in symmetric mode gives P A P^T = L U with U = D L^T, so by
+    Sylvester's law the signs of diag(U) are the inertia of A (checked: perm_r == perm_c). Raises
+    SingularMatrix when the factorization breaks down (a zero pivot)."""
+    A = sp.csc_matrix(A)
+    try:
+        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+    except RuntimeError as e:
+        raise SingularMatrix(str(e)) from None
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise SingularMatrix("SuperLU left symmetric mode; inertia unknown")
+    d = lu.U.diagonal()
+    tiny = 1e-14 * max(np.max(np.abs(d), initial=0.0), 1.0)
+    return (int(np.sum(d > tiny)), int(np.sum(d < -tiny)), int(np.sum(np.abs(d) <= tiny))), lu
