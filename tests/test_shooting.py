@@ -15,7 +15,7 @@ from pinped.api import solve
 from pinped.errors import ProblemError
 from pinped.problems.simple_pedaling import constant_speed_guess, simple_pedaling
 from pinped.solvers.newton import NewtonOptions
-from pinped.solvers.shooting import Shooting, initial_controls
+from pinped.solvers.shooting import Shooting, ShootingOptions, initial_controls, solve_shooting
 
 NODES = 11
 
@@ -93,6 +93,19 @@ def test_forward_difference_gradient_error_is_its_first_order_term(pedal):
     assert np.max(bound) < 0.1 * np.max(np.abs(red))  # the bound is tight enough to mean something
 
 
+def test_solve_shooting_stops_at_the_target_or_at_its_time_cap(pedal):
+    problem, sh, U0 = pedal
+    sol = solve(problem, initial_guess=constant_speed_guess(problem), options=NewtonOptions(verbose=False))
+    target = sol.objective * (1 + 1e-3)
+    res = solve_shooting(problem, U0, ShootingOptions(target=target, ftol=0.0, gtol=0.0), nlp=sh.nlp)
+    assert res.reached_target and res.status == "target reached" and not res.capped
+    assert sol.objective * (1 - 1e-3) <= res.objective <= target
+    assert res.objective == pytest.approx(sh.cost(res.U), rel=1e-12)
+    assert res.unknowns == NODES and res.iterations >= 1 and res.history[-1][1] == res.objective
+    capped = solve_shooting(problem, U0, ShootingOptions(target=target, max_time_s=1e-9, ftol=0.0, gtol=0.0))
+    assert capped.status == "time cap" and capped.capped and capped.iterations == 1
+
+
 def test_unsupported_problems_are_refused_with_a_problem_error():
     p = simple_pedaling(nodes=5)
     p.final("v:crank", 6.0)
@@ -113,7 +126,7 @@ def test_bench_scaling_quick_writes_a_wellformed_csv(tmp_path):
     from pinped.bench.scaling import CSV_COLUMNS
 
     assert tuple(rows[0].keys()) == CSV_COLUMNS
-    assert [int(r["nodes"]) for r in rows] == [11, 21]
+    assert [int(r["nodes"]) for r in rows] == [21, 31]
     for row in rows:
         n = int(row["nodes"])
         assert int(row["shooting_unknowns"]) == n

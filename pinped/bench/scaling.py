@@ -40,7 +40,7 @@ from ..io import atomic
 #: the shooting run is finished when its objective is within this relative distance of the collocation optimum
 RELATIVE_TARGET = 1e-3
 FULL_NODES = "21,51,101,201,301"
-QUICK_NODES = "11,21"
+QUICK_NODES = "21,31"
 #: shooting wall-time caps per node count (s): full study, --quick
 FULL_CAP_S, QUICK_CAP_S = 1800.0, 4.0
 CSV_COLUMNS = ("nodes", "collocation_unknowns", "shooting_unknowns", "collocation_iterations",
