@@ -20,9 +20,11 @@ Step solvers. A plain integration (:meth:`Shooting.simulate`) uses Newton on the
 coordinate and speed only, every iterate projected on the node equations (position closure by
 Newton, then the linear velocity closure and the linear system for accelerations and closure
 forces), with backtracking: robust near the legs' near-singular full extension, where the
-trapezoidal step equations are badly conditioned on coarse grids. The motion must stay on the
-assembly branch of the initial configuration (sign of det dphi/dq_dep; a leg through full extension
-into hyperextension is rejected). The exact step Jacobians (CasADi for closures and defects,
+trapezoidal step equations are badly conditioned on coarse grids; if that fails, a scan of the
+independent speed brackets the root of the step equations nearest the prediction (on 11- and
+21-node grids the step across full extension can have no root near it: a fold). The motion must
+stay on the assembly branch of the initial configuration (sign of det dphi/dq_dep of each leg; a
+leg through full extension into hyperextension is rejected). The exact step Jacobians (CasADi for closures and defects,
 Pinocchio's ``computeRNEADerivatives`` for the multibody rows) are inverted and kept.
 
 Gradient: forward differences (eq. 4), one extra integration per control value, with step
@@ -31,9 +33,10 @@ would leave the bounds). A perturbation of the control at node k changes nodes k
 integration restarts from the stored node k-1, predicts each node from the unperturbed trajectory
 and corrects it by simplified Newton with the stored inverse Jacobians (the robust solver where
 that does not contract). This is what a careful implementation of the method does; it makes the
-baseline faster, never slower. Minimizer: scipy L-BFGS-B (memory 100 pairs: at 51 nodes it needed
-223 iterations against 368 with 30 and 925 with scipy's default 10). Controls without a trajectory
-(a step without a solution on the branch) get FAILED_OBJECTIVE, so that the line search backs off.
+baseline faster, never slower. Minimizer: scipy L-BFGS-B with 100 correction pairs (at 51 nodes,
+fd step 1e-6, it needed 223 iterations against 368 with 30 and 925 with scipy's default 10),
+restarted from its last iterate if it stops on its own with progress. Controls without a trajectory
+(no root of a step on the branch) get FAILED_OBJECTIVE, so that the line search backs off.
 
 Supported problems: torque-driven (no muscles), initial values on all independent coordinates and
 speeds, no final or periodicity conditions and no state bounds (shooting would need penalties there).
