@@ -4,30 +4,29 @@ finished point, rewritten atomically after each one.
 
 Continuation: with warm starts on, the points form a tree in normalized parameter space (each
 numeric parameter scaled to [0, 1] over the sweep, each string parameter one-hot with distance 1
-between values). Edges join every point to its 2d nearest neighbours (d: normalized dimensions);
-the root of each connected group is the point nearest its centroid (solved cold, from the problem's
-own guess; ``[continuation] roots = R`` adds roots, each the point farthest from the others, so that
-R trees grow in parallel) and every other point's parent is its neighbour on the path from the root with the
-least sum of cubed steps (``scipy.sparse.csgraph.dijkstra``): a chain of nearest neighbours
-rather than one long jump, which would cost as little with plain lengths. A point starts from the Solution of its nearest converged
-ancestor (its parent unless that failed) and, if the warm start has not converged after
-``warm_max_iter`` iterations (spec ``[continuation]``, default 20), once more cold; its
-``iterations`` are the Newton iterations of both attempts. Newton converges in a few iterations
-from a neighbour inside its basin; a longer warm start is a stall (docs/sweeps.md: loosening a
-torque bound stalls the |E|^2 line search with the neighbour's multipliers), and the budget bounds
-what it costs. Points are solved root outwards, so
-each wave of the tree solves in parallel and a 1,000-point grid has depth ~ its radius, not 1,000
-(a one-parameter sweep has two chains per root: give it more roots to use more workers).
+between values). Edges join every point to its 2d nearest neighbours (d: normalized dimensions).
+The root of each connected group is the point nearest its centroid, solved cold (from the
+problem's own guess); ``[continuation] roots = R`` adds roots, each the point farthest from the
+others, so that R trees grow in parallel. Every other point's parent is its neighbour on the path
+from a root with the least sum of cubed steps (``scipy.sparse.csgraph.dijkstra``): a chain of
+nearest neighbours rather than one long jump, which plain lengths (or squares, by Pythagoras on a
+grid) would rate the same. A point starts from the Solution of its nearest converged ancestor (its
+parent unless that failed); if that warm start has not converged after ``warm_max_iter``
+iterations (default 20), it is solved once more cold, and its ``iterations`` count both attempts.
+From a neighbour inside its basin Newton converges in a few iterations; a longer warm start is a
+stall (docs/sweeps.md), and the budget bounds its cost. Points are solved root outwards, so each
+wave of a tree solves in parallel: a grid's tree is as deep as its radius in grid steps, while a
+one-parameter sweep has two chains per root (give it more roots to use more workers).
 
 Engines: ``workers=0`` solves in this process, one point after another; otherwise Dask
 (``dask.distributed``): a LocalCluster of ``workers`` processes (one thread each), or the existing
-cluster at ``scheduler``. Every point is a task that depends on its parent's task, so the tree
-fixes which solution each point starts from whatever the scheduling: the serial and the Dask runs
-do the same arithmetic (identical objectives and iteration counts; tests/test_sweep.py). Workers
-send their Solutions back to this process, which writes every file: the workers need no shared
-file system. A failed point (exception, lost worker, no convergence) is recorded with its status;
-rerunning resumes: points whose summary.json exists (converged or not) are skipped, and a folder
-solved with other settings raises an InputError rather than being mixed in.
+cluster at ``scheduler``. Every point is a task that depends on its parent's task, so the tree, not
+the scheduling, decides which solution each point starts from: serial and Dask runs do the same
+arithmetic (identical objectives and iteration counts; tests/test_sweep.py). Workers send their
+Solutions back to this process, which writes every file: the workers need no shared file system.
+A failed point (exception, lost worker, no convergence) is recorded with its status. Rerunning
+resumes: points whose summary.json exists (converged or not) are skipped, points that raised are
+retried, and a folder solved with other settings raises an InputError rather than being mixed in.
 """
 from __future__ import annotations
 
