@@ -7,8 +7,12 @@ For each node count, in this order and in the same process:
 1. the initial point: :func:`~pinped.problems.simple_pedaling.constant_speed_guess` with its torques
    clipped to the torque bounds; those clipped torques are the initial controls of BOTH methods
    (the shooting method has no other unknowns; L-BFGS-B would clip them anyway);
-2. collocation: :func:`pinped.api.solve` with pinped's Newton solver, default options (stops when
-   |E|_inf <= 1e-9, E the gradient of the augmented Lagrangian);
+2. collocation: :func:`pinped.api.solve` with pinped's Newton solver, default options except
+   ``check_inertia=False``: it stops when |E|_inf <= 1e-9 (E the gradient of the augmented
+   Lagrangian), a first-order test like the shooting method's, as in the paper. The optional
+   post-convergence check of the reduced Hessian's inertia is a second-order test the shooting
+   method does not make either (at 201 and 301 nodes it also raised ARPACK's no-convergence error
+   at commit 109f060);
 3. shooting: :func:`pinped.solvers.shooting.solve_shooting`, L-BFGS-B with forward-difference
    gradients; it counts as finished once its objective is <= (1 + 1e-3) x the collocation optimum
    at the same node count (L-BFGS-B's own ftol/gtol tests are off), or stops at the iteration or
@@ -75,7 +79,7 @@ def run_one(nodes, max_time_s, max_iter):
     x0[:, lay.u] = U0
 
     c0 = time.process_time()
-    sol = solve(problem, initial_guess=x0.ravel(), options=NewtonOptions(verbose=False))
+    sol = solve(problem, initial_guess=x0.ravel(), options=NewtonOptions(verbose=False, check_inertia=False))
     coll_cpu = time.process_time() - c0
     target = sol.objective * (1 + RELATIVE_TARGET) if sol.converged else None
 
@@ -107,7 +111,7 @@ def warm_up():
 
     problem = simple_pedaling(nodes=5)
     x0 = constant_speed_guess(problem)
-    solve(problem, initial_guess=x0, options=NewtonOptions(verbose=False, max_iter=3))
+    solve(problem, initial_guess=x0, options=NewtonOptions(verbose=False, max_iter=3, check_inertia=False))
     try:
         solve_shooting(problem, initial_controls(problem, x0), ShootingOptions(max_iter=2))
     except SolverError:  # a warm-up only: the calls it made are what counts
