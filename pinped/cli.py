@@ -1,8 +1,11 @@
-"""The ``pinped`` command. Errors a user can cause print one line, ``pinped: error: ...``, and exit 2;
-a solve that does not converge writes its files (``converged: false``) and exits 1."""
+"""The ``pinped`` command. Exit codes (docs/errors.md): 0 success; 1 a solve that did not converge
+(its files are written, ``converged: false``); 2 an error the user can fix, printed as one line
+``pinped: error: ...``; 130 interrupted (Ctrl-C or SIGTERM; a solve stops after its current
+iteration and saves the last iterate)."""
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import time
@@ -22,24 +25,40 @@ def main():
 
 
 class Interrupt:
-    """SIGINT -> a flag the solver polls between iterations, so Ctrl-C stops cleanly."""
+    """SIGINT (Ctrl-C) or SIGTERM -> a flag the solver polls between iterations, so the solve stops
+    cleanly and its last iterate is saved; a second signal gives up at once."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
         self.hit = False
 
     def __enter__(self):
-        self._old = signal.signal(signal.SIGINT, self._handle)
+        self._old = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
         return self
 
     def _handle(self, *_):
-        if self.hit:  # second Ctrl-C: give up at once
+        if self.hit:
             raise KeyboardInterrupt
         self.hit = True
         click.echo("\ninterrupt: stopping after this iteration and saving the last iterate", err=True)
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._old)
+        for s, old in self._old.items():
+            signal.signal(s, old)
         return False
+
+
+def _writable_folder(out):
+    """Create the result folder before a long solve and make sure files can be written there."""
+    from .errors import InputError
+
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot create the result folder ({e.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"--out {out}: the result folder is not writable")
 
 
 def progress_printer(quiet):
@@ -69,11 +88,13 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
     from .problems import registry
     from .solution import Solution
     from .transcription import Transcription
+    from .warmstart import read_checkpoint
 
     entry = registry.get(name)
     problem = entry.build(**{k: v for k, v in build_opts.items() if v is not None})
+    _writable_folder(out)
     nlp = Transcription(problem)
-    guess = Solution.load(warm_start) if warm_start else entry.guess(problem)
+    guess = read_checkpoint(warm_start) if warm_start else entry.guess(problem)
     opts = newton
     if solver == "newton":
         from .solvers.newton import NewtonOptions
@@ -111,7 +132,7 @@ def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_i
     newton = NewtonOptions(tol=tol, max_iter=max_iter, linear_solver=linear_solver)
     sol = run_solve(problem, out, solver=solver, quiet=quiet, warm_start=warm_start, newton=newton,
                     nodes=nodes, quadrature=quadrature)
-    sys.exit(0 if sol.converged else 1)
+    sys.exit(0 if sol.converged else 130 if sol.status.startswith("interrupted") else 1)
 
 
 @main.group("check")
@@ -139,7 +160,8 @@ def _register():
 
 
 def entry():
-    """Console entry point: PinpedError -> one line on stderr, exit 2."""
+    """Console entry point: PinpedError (or an OSError: a file that cannot be read or written) ->
+    one line on stderr, exit 2; KeyboardInterrupt -> exit 130."""
     _register()
     t0 = time.perf_counter()
     try:
@@ -151,7 +173,11 @@ def entry():
         e.show()
         sys.exit(e.exit_code)
     except PinpedError as e:
-        click.echo(f"pinped: error: {e}", err=True)
+        click.echo(f"pinped: error: {' '.join(str(e).splitlines())}", err=True)
+        sys.exit(2)
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        click.echo(f"pinped: error: {where}{e.strerror or e}", err=True)
         sys.exit(2)
     except KeyboardInterrupt:
         click.echo(f"pinped: interrupted after {time.perf_counter() - t0:.1f} s", err=True)

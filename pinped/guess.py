@@ -83,3 +83,69 @@ def straight_line_guess(problem):
         q1 = problem.final_values.get(name, q0 + problem.periodic_offsets.get(name, 0.0))
         q_ind[:, j] = q0 + (q1 - q0) * s
     return kinematic_guess(problem, q_ind)
+
+
+def _closure_residual(fun, q, v, a) -> float:
+    """max |.| of the position, velocity and acceleration closures (m, m/s, m/s^2) at one node."""
+    phi, _, vel, acc = (np.asarray(r).ravel() for r in fun(q, v, a))
+    return float(np.max(np.abs(np.concatenate([phi, vel, acc]))))
+
+
+#: closure residual (m, m/s, m/s^2) above which a node of an initial guess is repaired
+CLOSURE_TOL = 1e-8
+
+
+def repair_closures(problem, x0):
+    """Project an initial guess onto the loop closures, node by node.
+
+    At every node where the closures at position, velocity or acceleration level are violated by
+    more than CLOSURE_TOL, the dependent coordinates are solved from the independent ones (starting
+    from the node's own values, so its assembly branch is kept; failing that from the previous
+    node's repaired values, then from the reference pose), and their rates from the velocity and
+    acceleration closures. Other nodes and variables are left bitwise untouched.
+    Returns (x0_repaired, max_residual_before): the largest closure residual of the given guess
+    over all nodes and the three levels. Raises ProblemError if x0 is not finite or the closures
+    cannot be satisfied at some node.
+    """
+    model, lay, N = problem.model, problem.layout, problem.nodes
+    W = np.array(x0, float).reshape(N, lay.size)
+    bad = np.argwhere(~np.isfinite(W))
+    if len(bad):
+        k, j = bad[0]
+        raise ProblemError(f"initial guess: {len(bad)} values are not finite (the first: '{lay.names[j]}' at node {k})")
+    if not model.loops:
+        return W.ravel(), 0.0
+    fun = closure_rates_function(model)
+    ind = model.independent
+    dep = [i for i in range(model.nq) if i not in ind]
+    worst = 0.0
+    for k in range(N):
+        q, v, a = W[k, lay.q].copy(), W[k, lay.v].copy(), W[k, lay.qdd].copy()
+        res = _closure_residual(fun, q, v, a)
+        worst = max(worst, res)
+        if res <= CLOSURE_TOL:
+            continue
+        for start in (q, W[k - 1, lay.q] if k else None, model.reference_pose):  # own values first
+            if start is not None:
+                trial = np.array(start, float)
+                trial[ind] = q[ind]
+                q_new, res_q = solve_closure(model, trial)
+                if res_q <= CLOSURE_TOL:
+                    break
+        q = q_new
+        if res_q > CLOSURE_TOL:
+            raise ProblemError(f"initial guess: the loop closures cannot be satisfied at node {k} (t = "
+                               f"{problem.times[k]:.4g} s; residual {res_q:.2e} m after projection); give a "
+                               "guess whose independent coordinates stay in the workspace")
+        _, J, vel, _ = fun(q, v, a)
+        Jd = np.asarray(J)[:, dep]
+        v[dep] += np.linalg.lstsq(Jd, -np.asarray(vel).ravel(), rcond=None)[0]
+        _, _, _, acc = fun(q, v, a)
+        a[dep] += np.linalg.lstsq(Jd, -np.asarray(acc).ravel(), rcond=None)[0]
+        after = _closure_residual(fun, q, v, a)
+        if after > CLOSURE_TOL:
+            raise ProblemError(f"initial guess: the velocity or acceleration closures cannot be satisfied at "
+                               f"node {k} (t = {problem.times[k]:.4g} s; residual {after:.2e}): the "
+                               "configuration is singular there")
+        W[k, lay.q], W[k, lay.v], W[k, lay.qdd] = q, v, a
+    return W.ravel(), worst

@@ -73,9 +73,13 @@ class Solution:
         return {}
 
     def save(self, out_dir):
-        """Write summary.json and solution.npz (atomically) plus the OpenSim/CSV exports."""
+        """Write solution.npz, the OpenSim/CSV exports and, last, summary.json, each atomically.
+        A summary.json left by an earlier run is removed first, so the folder never pairs one run's
+        summary (and its claim of convergence) with another run's arrays, even if writing stops
+        half-way; a folder without summary.json is an incomplete result."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").unlink(missing_ok=True)
         atomic.write_npz(out / "solution.npz", time=self.time, q=self.q, v=self.v, qdd=self.qdd,
                          controls=self.controls, activation=self.activation, excitation=self.excitation,
                          coordinate_names=np.array(self.coordinate_names), control_names=np.array(self.control_names),

@@ -23,8 +23,10 @@ plain angle (nq == nv); joints with more than one degree of freedom are rejected
 """
 from __future__ import annotations
 
-import re
+import os
+import tempfile
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -113,17 +115,89 @@ def _floats(text, n, where):
     return vals
 
 
-def _continuous_to_revolute(text: str) -> str:
-    """Rewrite ``continuous`` joints as unlimited revolute joints (one angle per joint)."""
+def _continuous_to_revolute(root) -> str:
+    """The URDF text given to Pinocchio: ``continuous`` joints rewritten as unlimited revolute
+    joints (one angle per joint). Edits a copy of the parsed tree, so comments cannot confuse it."""
+    for j in root.findall("joint"):
+        if j.get("type") == "continuous":
+            j.set("type", "revolute")
+            if j.find("limit") is None:
+                ET.SubElement(j, "limit", lower="-1e10", upper="1e10", effort="0", velocity="0")
+    return ET.tostring(root, encoding="unicode")
 
-    def repl(m):
-        block = m.group(0).replace('type="continuous"', 'type="revolute"').replace(
-            "type='continuous'", "type='revolute'")
-        if "<limit" not in block:
-            block = block.replace("</joint>", '<limit lower="-1e10" upper="1e10" effort="0" velocity="0"/></joint>')
-        return block
 
-    return re.sub(r"<joint\b[^>]*type=[\"']continuous[\"'][^>]*>.*?</joint>", repl, text, flags=re.S)
+@contextmanager
+def _captured_stderr(lines: list):
+    """Capture what C++ code writes to file descriptor 2 (urdfdom reports problems there, and
+    sometimes goes on with a wrong model) into ``lines``."""
+    with tempfile.TemporaryFile() as tmp:
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode("utf-8", "replace").splitlines())
+
+
+def _build_pinocchio(root, where) -> pin.Model:
+    """Pinocchio model of the URDF tree; ModelError if urdfdom or Pinocchio report any error."""
+    urdf = _continuous_to_revolute(ET.fromstring(ET.tostring(root)))
+    out = []
+    pmodel, msg = None, ""
+    with _captured_stderr(out):
+        try:
+            pmodel = pin.buildModelFromXML(urdf)
+        except Exception as e:  # Pinocchio raises RuntimeError/ValueError with its own text
+            msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    errors = [ln.split(":", 1)[1].strip() for ln in out if ln.lstrip().startswith("Error:")]
+    if errors or pmodel is None:
+        detail = "; ".join(errors[:2]) or msg
+        raise ModelError(f"{where}: Pinocchio rejected the URDF ({detail})")
+    return pmodel
+
+
+def _check_inertials(root, where):
+    """Masses >= 0 kg and positive semi-definite inertia matrices (kg m^2) in every <inertial>."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        w = f"{where}: <link name='{link.get('name')}'> <inertial>"
+        mass = inertial.find("mass")
+        m = _floats(mass.get("value") if mass is not None else None, 1, f"{w} <mass> value")[0]
+        if m < 0:
+            raise ModelError(f"{w} <mass> value='{mass.get('value')}': expected a mass >= 0 kg")
+        e = inertial.find("inertia")
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        ixx, ixy, ixz, iyy, iyz, izz = (_floats(e.get(k) if e is not None else None, 1, f"{w} <inertia> {k}")[0]
+                                        for k in keys)
+        eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        if eig[0] < -1e-12 * max(1.0, abs(eig[-1])):
+            raise ModelError(f"{w} <inertia>: not positive semi-definite (eigenvalues "
+                             f"{', '.join(f'{x:.3g}' for x in eig)} kg m^2); expected a physical inertia")
+
+
+def _check_numbers(model, where):
+    """Finite joint placements, ordered joint limits, and finite dynamics at the reference pose."""
+    pm = model.pin
+    for i in range(1, pm.njoints):
+        if not np.all(np.isfinite(pm.jointPlacements[i].homogeneous)):
+            raise ModelError(f"{where}: joint '{pm.names[i]}': <origin> is not finite")
+    for i, name in enumerate(model.coordinate_names):
+        lo, hi = pm.lowerPositionLimit[i], pm.upperPositionLimit[i]
+        if not lo <= hi:
+            raise ModelError(f"{where}: joint '{name}' <limit> lower={lo:g} > upper={hi:g}; expected lower <= upper")
+    data = pm.createData()
+    q = model.reference_pose
+    with np.errstate(all="ignore"):
+        M = pin.crba(pm, data, q)
+        g = pin.rnea(pm, data, q, np.zeros(pm.nv), np.zeros(pm.nv))
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(g))):
+        raise ModelError(f"{where}: the mass matrix or gravity torques are not finite at the reference pose; "
+                         "check the masses, inertias, origins and <pinped:gravity> for huge values")
 
 
 def load_model(path, text: str | None = None) -> Model:
@@ -148,12 +222,8 @@ def load_model(path, text: str | None = None) -> Model:
         if j.get("type") in ("floating", "planar"):
             raise ModelError(f"{where}: joint '{j.get('name')}' is {j.get('type')}; pinped supports "
                              "1-DOF joints (revolute, continuous, prismatic) and fixed joints")
-    urdf = _continuous_to_revolute(text)
-    try:
-        pmodel = pin.buildModelFromXML(urdf)
-    except Exception as e:  # Pinocchio raises RuntimeError/ValueError with its own text
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ModelError(f"{where}: Pinocchio rejected the URDF ({msg})") from None
+    pmodel = _build_pinocchio(root, where)
+    _check_inertials(root, where)
     if pmodel.nq != pmodel.nv:
         raise ModelError(f"{where}: a joint has nq != nv; pinped supports 1-DOF joints only")
     if pmodel.nq == 0:
@@ -172,7 +242,7 @@ def load_model(path, text: str | None = None) -> Model:
     else:
         toks = (plane.get("axes") or "").split()
         if not toks or any(t not in _AXES for t in toks) or len(set(toks)) != len(toks):
-            raise ModelError(f"{where}: <pinped:plane> axes='{plane.get('axes')}', expected two or three of x y z")
+            raise ModelError(f"{where}: <pinped:plane> axes='{plane.get('axes')}', expected distinct axes among x y z")
         axes = tuple(_AXES[t] for t in toks)
 
     model = Model(pin=pmodel, coordinate_names=names, loops=[], plane_axes=axes, independent=[],
@@ -181,6 +251,8 @@ def load_model(path, text: str | None = None) -> Model:
     for k, e in enumerate(root.findall(tag("loop"))):
         name = e.get("name") or f"loop{k}"
         w = f"{where}: <pinped:loop name='{name}'>"
+        if any(lp.name == name for lp in model.loops):
+            raise ModelError(f"{where}: two <pinped:loop> elements are named '{name}'")
         for attr in ("link", "to_link"):
             if e.get(attr) is None:
                 raise ModelError(f"{w}: missing attribute '{attr}'")
@@ -196,13 +268,16 @@ def load_model(path, text: str | None = None) -> Model:
                 raise ModelError(f"{where}: <pinped:pose> joint '{jn}' names no coordinate")
             model.reference_pose[names.index(jn)] = _floats(j.get("value"), 1, f"{where}: <pinped:pose> joint '{jn}' value")[0]
     ind = root.find(tag("independent"))
-    if model.n_closure > model.nq:
-        raise ModelError(f"{where}: {model.n_closure} closure equations for {model.nq} coordinates")
+    if model.n_closure >= model.nq:
+        raise ModelError(f"{where}: {model.n_closure} closure equations for {model.nq} coordinates leave "
+                         "no degree of freedom")
     if ind is not None:
         toks = (ind.get("joints") or "").split()
         for t in toks:
             if t not in names:
                 raise ModelError(f"{where}: <pinped:independent> joint '{t}' names no coordinate")
+        if len(set(toks)) != len(toks):
+            raise ModelError(f"{where}: <pinped:independent> joints='{ind.get('joints')}' lists a joint twice")
         if len(toks) != model.dof:
             raise ModelError(f"{where}: <pinped:independent> lists {len(toks)} joints, the model has "
                              f"{model.dof} degrees of freedom")
@@ -217,7 +292,25 @@ def load_model(path, text: str | None = None) -> Model:
             raise ModelError(f"{where}: the loop closures cannot be satisfied near the reference pose "
                              f"(residual {res:.2e} m); check the loop points and <pinped:pose>")
         model.reference_pose = q
-    from ..muscles.spec import parse_muscles
+        _check_dependent_jacobian(model, where, ind is not None)
+    _check_numbers(model, where)
+    from ..muscles.spec import check_paths, parse_muscles
 
     model.muscles = parse_muscles(root, model)
+    check_paths(model)
     return model
+
+
+def _check_dependent_jacobian(model, where, declared):
+    """The closures must determine the dependent coordinates at the reference pose: the closure
+    Jacobian restricted to them must be well conditioned."""
+    from .kinematics import closure_function
+
+    _, J = closure_function(model)(model.reference_pose)
+    dep = [i for i in range(model.nq) if i not in model.independent]
+    Jd = np.asarray(J)[:, dep]
+    if np.linalg.cond(Jd) > 1e10:
+        chosen = " ".join(model.coordinate_names[i] for i in model.independent)
+        hint = "choose other <pinped:independent> joints" if declared else "check the loop points and <pinped:pose>"
+        raise ModelError(f"{where}: with independent joints '{chosen}' the loop closures do not determine the "
+                         f"other coordinates at the reference pose (singular closure Jacobian); {hint}")

@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ModelError
 
 NS = "{urn:pinped}"
@@ -182,3 +184,71 @@ def parse_muscles(root, model) -> tuple:
         seen.add(m.name)
         out.append(m)
     return tuple(out)
+
+
+#: shortest path segment (m): below it the length's derivatives (moment arms) are undefined
+MIN_SEGMENT = 1e-6
+
+
+def _check_poses(model):
+    """(label, q) poses at which paths are checked: the reference pose and, for a closed chain,
+    36 poses over a revolution of each independent revolute coordinate whose limits allow a full
+    turn (a crank), the others held at the reference pose and the closures followed by
+    continuation from it (up to where they first fail)."""
+    poses = [("the reference pose", model.reference_pose)]
+    if not model.loops:
+        return poses
+    from ..model.kinematics import solve_closure
+
+    pm = model.pin
+    for i in model.independent:
+        if not (pm.joints[i + 1].shortname().startswith("JointModelR")
+                and pm.upperPositionLimit[i] - pm.lowerPositionLimit[i] >= 2 * math.pi):
+            continue
+        q = model.reference_pose.copy()
+        for angle in model.reference_pose[i] + np.linspace(0.0, 2 * math.pi, 37)[1:-1]:
+            q[i] = angle
+            q, res = solve_closure(model, q)
+            if res > 1e-8:
+                break
+            poses.append((f"{model.coordinate_names[i]} = {angle:.3f} rad", q.copy()))
+    return poses
+
+
+def _segments(muscle):
+    """Index pairs (j, k) of the path points whose distance enters the muscle length."""
+    via = [isinstance(p, ViaPoint) for p in muscle.points]
+    pairs = [(k, k + 1) for k in range(len(via) - 1) if not (via[k] or via[k + 1])]
+    for k, v in enumerate(via):
+        if v:
+            pairs += [(k - 1, k), (k, k + 1), (k - 1, k + 1)]
+    return pairs
+
+
+def check_paths(model):
+    """Raise ModelError if a path point is not finite or a path segment is shorter than
+    MIN_SEGMENT (zero length: length and moment arms undefined) at a pose of :func:`_check_poses`."""
+    if not model.muscles:
+        return
+    import pinocchio as pin
+
+    pm = model.pin
+    data = pm.createData()
+    for label, q in _check_poses(model):
+        pin.framesForwardKinematics(pm, data, q)
+        for m in model.muscles:
+            pts = []
+            for p in m.points:
+                local = (np.array([sum(c * q[p.index] ** k for k, c in enumerate(cs)) for cs in p.coeffs])
+                         if isinstance(p, MovingPoint) else np.asarray(p.xyz))
+                pts.append(data.oMf[model.frame_id(p.link)].act(local))
+            w = f"{model.where}: <pinped:muscle name='{m.name}'>"
+            for k, x in enumerate(pts):
+                if not np.all(np.isfinite(x)):
+                    raise ModelError(f"{w} path element {k + 1}: the point is not finite at {label}")
+            for j, k in _segments(m):
+                d = float(np.linalg.norm(pts[k] - pts[j]))
+                if d < MIN_SEGMENT:
+                    raise ModelError(f"{w}: path elements {j + 1} and {k + 1} coincide at {label} (distance "
+                                     f"{d:.1e} m): the path is degenerate there, its length has no moment "
+                                     "arm; move the points apart")
