@@ -28,8 +28,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-import scipy.sparse.linalg as spla
-
 from .linalg import LinearSolver, SingularMatrix, symmetric_inertia
 
 
@@ -153,19 +151,23 @@ class _Saddle:
         return sp.bmat([[H, J.T, B.T], [J, None, None], [B, None, sp.eye(p)]], format="csr")
 
 
+#: largest primal size whose reduced Hessian is checked (dense null space + eigenvalues)
+DENSE_INERTIA_MAX = 600
+
+
 def reduced_hessian_inertia(S, ev, P):
     """Number of non-positive eigenvalues of the reduced Hessian Z^T P Z (Z: null space of the
     equality and active-bound Jacobian), and a matrix whose negative curvature shows a saddle.
 
-    Small problems (n <= 800): Z from a dense SVD, exact eigenvalues. Larger ones: Debreu's lemma,
-    P + rho (J^T J + B_A^T B_A) with rho = 1e3 x scale, inertia from a symmetric-mode sparse LU
-    (counts negative pivots only: a large rho makes genuinely small positive curvatures look like
-    zeros)."""
+    Up to DENSE_INERTIA_MAX unknowns: Z from a dense SVD, exact eigenvalues. Larger problems are not
+    checked (None): Debreu's lemma (P + rho A^T A positive definite for rho large enough, inertia
+    from a symmetric-mode sparse LU) was tried and gave false saddles on simplified pedaling at 301
+    nodes (rho = 1e3 x scale too small there, larger rho drowns the small curvatures in rounding)."""
     J = ev["J"]
     ka = S.bk[ev["active"]]
     Bt = sp.coo_matrix((np.ones(len(ka)), (np.arange(len(ka)), ka)), shape=(len(ka), S.n))
     A = sp.vstack([J, Bt]).tocsr()
-    if S.n <= 800:
+    if S.n <= DENSE_INERTIA_MAX:
         import scipy.linalg as sla
 
         Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(S.n)
@@ -177,18 +179,12 @@ def reduced_hessian_inertia(S, ev, P):
         neg = int(np.sum(w < -1e-9 * scale))
         # a matrix with the same negative-curvature direction, for the escape step
         return neg, (sp.csr_matrix(Z @ np.diag(w) @ Z.T) if neg else P), float(w[0])
-    scale = max(1.0, float(np.max(np.abs(P.diagonal()), initial=1.0)))
-    M = P + 1e3 * scale * (A.T @ A)
-    (_, neg, _), _ = symmetric_inertia(M)
-    return neg, M, (-1e-2 * scale if neg else 0.0)
+    return None, P, float("nan")
 
 
 def negative_curvature_direction(M):
-    """Unit eigenvector of the most negative eigenvalue of a symmetric sparse M."""
-    if M.shape[0] <= 2000:
-        w, V = np.linalg.eigh(M.toarray())
-        return V[:, 0]
-    w, V = spla.eigsh(M, k=1, which="SA")
+    """Unit eigenvector of the most negative eigenvalue of a symmetric (dense-sized) sparse M."""
+    w, V = np.linalg.eigh(M.toarray())
     return V[:, 0]
 
 
