@@ -247,7 +247,11 @@ def check_paths(model):
                 if not np.all(np.isfinite(x)):
                     raise ModelError(f"{w} path element {k + 1}: the point is not finite at {label}")
             for j, k in _segments(m):
-                d = float(np.linalg.norm(pts[k] - pts[j]))
+                with np.errstate(over="ignore"):
+                    d = float(np.linalg.norm(pts[k] - pts[j]))
+                if not math.isfinite(d):
+                    raise ModelError(f"{w}: path elements {j + 1} and {k + 1} are too far apart at {label} "
+                                     "(distance overflows); check their coordinates")
                 if d < MIN_SEGMENT:
                     raise ModelError(f"{w}: path elements {j + 1} and {k + 1} coincide at {label} (distance "
                                      f"{d:.1e} m): the path is degenerate there, its length has no moment "
