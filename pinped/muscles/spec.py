@@ -16,6 +16,9 @@ order (at least two): ``point`` a fixed point of ``link``; ``moving`` a point of
 coordinates are polynomials of ``coordinate`` (ascending coefficients, rad); ``via`` a smooth via
 point, in the path while ``coordinate`` lies in ``range`` (bounds may be ``-inf``/``inf``), faded in
 and out over ``width`` rad (see :mod:`pinped.muscles.path`); it needs non-via neighbours.
+
+:func:`check_paths` rejects paths with a zero-length segment (no moment arm) at the reference pose
+or anywhere over a crank revolution.
 """
 from __future__ import annotations
 
@@ -239,8 +242,9 @@ def check_paths(model):
         for m in model.muscles:
             pts = []
             for p in m.points:
-                local = (np.array([sum(c * q[p.index] ** k for k, c in enumerate(cs)) for cs in p.coeffs])
-                         if isinstance(p, MovingPoint) else np.asarray(p.xyz))
+                with np.errstate(all="ignore"):  # huge coefficients: caught as non-finite below
+                    local = (np.array([sum(c * q[p.index] ** k for k, c in enumerate(cs)) for cs in p.coeffs])
+                             if isinstance(p, MovingPoint) else np.asarray(p.xyz))
                 pts.append(data.oMf[model.frame_id(p.link)].act(local))
             w = f"{model.where}: <pinped:muscle name='{m.name}'>"
             for k, x in enumerate(pts):
@@ -254,5 +258,5 @@ def check_paths(model):
                                      "(distance overflows); check their coordinates")
                 if d < MIN_SEGMENT:
                     raise ModelError(f"{w}: path elements {j + 1} and {k + 1} coincide at {label} (distance "
-                                     f"{d:.1e} m): the path is degenerate there, its length has no moment "
-                                     "arm; move the points apart")
+                                     f"{d:.1e} m): a zero-length path segment has no direction, so the moment "
+                                     "arms are undefined there; move the points apart")
