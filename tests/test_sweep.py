@@ -25,7 +25,14 @@ from pinped.sweep.run import plan
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def write_spec(tmp_path, body, name="spec.toml"):
+#: the Newton solver's saddle check (a dense SVD at convergence) is ten times the rest of these small
+#: solves and changes none of their iteration counts: the sweep tests leave it out
+FAST = "check_inertia = false\n"
+
+
+def write_spec(tmp_path, body, name="spec.toml", fast=True):
+    if fast:
+        body = body.replace("[solver]\n", "[solver]\n" + FAST) if "[solver]\n" in body else body + "[solver]\n" + FAST
     f = tmp_path / name
     f.write_text('problem = "simple-pedaling"\n' + body)
     return f
@@ -73,6 +80,8 @@ def client():
     ("[options]\nnodes = 21\n[grid]\nnodes = [21, 31]\n", "grid.nodes"),
     ("[grid]\ncadence_rpm = [50.0]\n[solver]\nmax_itr = 3\n", "solver.max_itr"),
     ("[grid]\ncadence_rpm = [50.0]\n[solver]\nmax_iter = 2.5\n", "solver.max_iter"),
+    ("[grid]\ncadence_rpm = [50.0]\n[solver]\ncheck_inertia = 1\n", "solver.check_inertia"),
+    ("[grid]\ncadence_rpm = [50.0]\n[solver]\ntol = true\n", "solver.tol"),
     ("[grid]\ncadence_rpm = [50.0]\n[plot]\nx = \"torque_bound\"\n", "plot.x"),
     ("[grid]\ncadence_rpm = [50.0]\nextra = 1\n", "grid.extra"),
     ("[grid]\ncadence_rpm = [50.0]\n[continuation]\nwarm_max_iter = 0\n", "continuation.warm_max_iter"),
@@ -81,7 +90,7 @@ def client():
     ("[grid]\ncadence_rpm = [50.0, 50.0]\n", "the same"),
 ])
 def test_spec_errors_name_file_and_key(tmp_path, body, key):
-    f = write_spec(tmp_path, body)
+    f = write_spec(tmp_path, body, fast=False)
     with pytest.raises(InputError) as e:
         load_spec(f)
     msg = str(e.value)

@@ -225,9 +225,11 @@ def _solver(table, where):
     for k, v in table.items():
         if k not in types:
             raise InputError(f"{where} key 'solver.{k}': not a Newton solver option; options: {', '.join(types)}")
-        want = {"float": (int, float), "int": (int,), "str": (str,)}.get(str(types[k]), _SCALAR)
-        if isinstance(v, bool) or not isinstance(v, want):
-            raise InputError(f"{where} key 'solver.{k}': expected a {types[k]}, got {v!r}")
+        want, what = {"float": ((int, float), "a number"), "int": ((int,), "an integer"),
+                      "str": ((str,), "a string"), "bool": ((bool,), "true or false")
+                      }.get(str(types[k]), (_SCALAR, "a value"))
+        if isinstance(v, bool) != (want == (bool,)) or not isinstance(v, want):
+            raise InputError(f"{where} key 'solver.{k}': expected {what}, got {v!r}")
         out[k] = float(v) if types[k] in ("float", float) else v
     return out
 
