@@ -178,6 +178,32 @@ def test_unusable_reference_csv(tmp_path, rows, kwargs, needles):
         assert n in msg, msg
 
 
+def _pedal_reference_rows():
+    from pinped.problems.pedaling import REFERENCE_CSV
+
+    lines = [ln for ln in REFERENCE_CSV.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    return lines[0], lines[1:]
+
+
+@pytest.mark.parametrize("edit,needles", [
+    (lambda h, rows: (h.replace("pedal_angle_deg", "foot_deg"), rows), ["missing column(s) pedal_angle_deg"]),
+    (lambda h, rows: (h, rows[:3] + ["nan," + rows[3].split(",", 1)[1]] + rows[4:]), ["NaN or infinite", "row 4"]),
+    (lambda h, rows: (h, rows[:5] + [rows[3]] + rows[6:]), ["crank_angle_deg must increase strictly", "row 6"]),
+])
+def test_unusable_pedal_angle_reference(tmp_path, edit, needles):
+    from pinped.problems.pedaling import read_reference
+
+    header, rows = edit(*_pedal_reference_rows())
+    f = tmp_path / "pedal.csv"
+    f.write_text("\n".join([header] + rows) + "\n")
+    with pytest.raises(InputError) as err:
+        read_reference(f)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(str(f)), msg
+    for n in needles:
+        assert n in msg, msg
+
+
 # ---- problem definitions -----------------------------------------------------------------------------
 @pytest.mark.parametrize("args,needles", [
     (["--nodes", "2"], ["nodes = 2", ">= 3"]),
