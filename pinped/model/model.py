@@ -20,6 +20,11 @@ URDF parsers ignore them. Recognised elements, all direct children of ``<robot>`
 
 URDF ``continuous`` joints are read as revolute joints without limits so that every coordinate is a
 plain angle (nq == nv); joints with more than one degree of freedom are rejected.
+
+Validation (docs/errors.md): any error urdfdom reports, negative masses, inertias that are not
+positive semi-definite, reversed joint limits, non-finite dynamics at the reference pose, closures
+that cannot be satisfied or do not determine the dependent coordinates there, and degenerate muscle
+paths all raise :class:`ModelError`.
 """
 from __future__ import annotations
 
@@ -129,9 +134,14 @@ def _continuous_to_revolute(root) -> str:
 @contextmanager
 def _captured_stderr(lines: list):
     """Capture what C++ code writes to file descriptor 2 (urdfdom reports problems there, and
-    sometimes goes on with a wrong model) into ``lines``."""
+    sometimes goes on with a wrong model) into ``lines``. Process-wide while it lasts (a few ms);
+    without a file descriptor 2 nothing is captured."""
     with tempfile.TemporaryFile() as tmp:
-        saved = os.dup(2)
+        try:
+            saved = os.dup(2)
+        except OSError:
+            yield lines
+            return
         os.dup2(tmp.fileno(), 2)
         try:
             yield lines
