@@ -1,0 +1,479 @@
+"""``pinped bench robustness``: convergence from poor initial guesses (issue 10), pinped's Newton
+solver against IPOPT on the same NLP.
+
+Problems (:data:`CASES`; node counts of the full run, ``--quick`` in brackets):
+
+- ``di-transfer``: double integrator (``models/double_integrator.urdf``), rest to rest 0 -> 1 m in
+  1 s, minimum effort, no bounds (a QP; continuous optimum J* = 12 N^2 s), 51 [11] nodes;
+- ``di-bounded``: the same with |u| <= 5 N, active at both ends (bang-bang would reach 1.25 m), 51 [11];
+- ``pendulum-swingup``: ``examples/double_pendulum_swingup.py`` (plain URDF), 51 [21];
+- ``reaching``: ``examples/reaching_two_link_arm.py`` (joint and torque bounds), 51 [21];
+- ``simple-pedaling``: :func:`pinped.problems.simple_pedaling.simple_pedaling`, 51 [21];
+- ``muscle-pedaling``: :func:`muscle_pedaling`, one crank cycle with 18 muscles, 21 [11].
+
+Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straight_line_guess`),
+``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
+s = 0.01, 0.1, 1, xi ~ N(0, 1) from one fixed seed (the same direction at the three sizes), scale_j
+the largest |value| of node variable j over the reference trajectory (at least 1e-3), then clipped
+to the bounds), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
+nodes, interpolated in time). Multipliers start at 0 in every run.
+
+Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
+(default options) and IPOPT from the problem's default guess (the straight line, or the
+constant-speed guess of the pedaling problems); its objective is ``reference_objective``.
+
+Solvers (:data:`SOLVERS`): ``pinped`` (:class:`~pinped.solvers.newton.NewtonOptions` defaults:
+globalization "al", saddle check on), ``pinped-no-saddle-check`` (``check_inertia=False``),
+``pinped-none`` (``globalization="none"``: the paper's step and |E|^2 line search only) and
+``ipopt`` (:mod:`pinped.solvers.ipopt`, MUMPS, exact Hessian, its four tolerances = 1e-9). Caps:
+300 iterations for pinped, 3000 for IPOPT, and a wall-time cap per run (:data:`FULL_CAP_S`,
+``--quick`` :data:`QUICK_CAP_S`; pinped stops through ``should_stop``, IPOPT by ``max_wall_time``).
+
+Columns of ``DIR/robustness.csv``: :data:`CSV_COLUMNS`. ``converged``: the solver's own test
+(pinped: |E|_inf <= 1e-9 at a point that passed the saddle check when on; IPOPT: Solve_Succeeded).
+``same_optimum``: a converged run whose objective is within 1e-6 relative of the best converged,
+non-saddle objective of that problem (over all runs and the reference solves). ``saddle``: the
+reduced Hessian (:func:`pinped.solvers.newton.reduced_hessian_inertia`, on the null space of the
+equality and active-bound Jacobian) has a negative eigenvalue at the final point; pinped's own
+``info["reduced_hessian_negative"]`` where it has one, else :func:`reduced_hessian_negative` at the
+final primal-dual point (IPOPT's runs, pinped's runs that stop at a saddle, and problems above the
+solver's dense-check size); empty for runs that did not stop at a stationary point. ``convergence_order``: the last of :func:`pinped.api.convergence_order` of the
+residual history (IPOPT's history is max(inf_pr, inf_du), not pinped's |E|), converged runs only;
+a last step that lands below 1e-11 is left out of it (rounding), so ``residual_tail`` (the last four
+residuals) shows finite termination, e.g. on the QPs, where the order is not defined.
+"""
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import os
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import click
+import numpy as np
+
+from ..commands.bench import bench
+from ..errors import InputError
+from ..io import atomic
+
+#: wall-time cap per run (s): full suite, --quick
+FULL_CAP_S, QUICK_CAP_S = 120.0, 5.0
+PINPED_MAX_ITER, IPOPT_MAX_ITER = 300, 3000
+#: relative objective distance within which two optima count as the same
+SAME_OPTIMUM_RTOL = 1e-6
+PERTURBATION_SEED = 10
+PERTURBATIONS = {"perturbed-1%": 0.01, "perturbed-10%": 0.1, "perturbed-100%": 1.0}
+GUESSES = ("straight-line", "zeros", *PERTURBATIONS, "coarse-grid")
+SOLVERS = ("pinped", "pinped-no-saddle-check", "pinped-none", "ipopt")
+CSV_COLUMNS = ("problem", "nodes", "guess", "solver", "converged", "iterations", "wall_s", "objective",
+               "reference_objective", "same_optimum", "saddle", "convergence_order", "capped", "steps",
+               "E_inf_pinped", "max_constraint_violation", "residual_tail", "status")
+EXAMPLES = Path(__file__).resolve().parent.parent.parent / "examples"
+
+
+# --- problems ---------------------------------------------------------------------------------
+
+def _example(name):
+    """The module examples/NAME.py of a source checkout."""
+    path = EXAMPLES / f"{name}.py"
+    if not path.exists():
+        raise InputError(f"{path}: the robustness suite uses the examples of a pinped source checkout")
+    spec = importlib.util.spec_from_file_location(f"pinped_example_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def double_integrator(nodes, force_bound=np.inf):
+    """Rest-to-rest transfer 0 -> 1 m in 1 s of a 1 kg mass, minimum effort, |u| <= force_bound N."""
+    from .. import goals
+    from ..model import load_model
+    from ..problem import Problem
+    from ..problems import model_path
+
+    p = Problem(load_model(model_path("double_integrator.urdf")), 1.0, nodes,
+                name="di-bounded" if np.isfinite(force_bound) else "di-transfer")
+    p.add_torque("slider", -force_bound, force_bound)
+    p.add_goal(goals.Effort())
+    for name, start, end in (("q:slider", 0.0, 1.0), ("v:slider", 0.0, 0.0)):
+        p.initial(name, start)
+        p.final(name, end)
+    return p
+
+
+#: muscle-pedaling: target cadence (rad/s), crank torque bound (N m)
+MUSCLE_OMEGA, MUSCLE_TORQUE_BOUND = 2 * np.pi, 20.0
+
+
+def muscle_pedaling(nodes):
+    """One crank cycle (1 s at 60 rpm) of ``models/bicycle_rider.urdf`` driven by its 18 muscles
+    (excitations in [0, 1]) and a crank torque in [-20, 20] N m: minimize the integral of
+    (crank speed - 2 pi)^2 + sum u_muscle^2 + tau_crank^2 (the torque costs more than the muscles,
+    so the muscles do the work); crank angle and speed fixed at t = 0, activations periodic."""
+    from .. import goals
+    from ..model import load_model
+    from ..problem import Problem
+    from ..problems import model_path
+
+    p = Problem(load_model(model_path("bicycle_rider.urdf")), 2 * np.pi / MUSCLE_OMEGA, nodes,
+                name="muscle-pedaling")
+    p.use_muscles()
+    p.add_torque("crank", -MUSCLE_TORQUE_BOUND, MUSCLE_TORQUE_BOUND)
+    p.add_goal(goals.TargetSpeed("crank", MUSCLE_OMEGA, name="crank_speed"))
+    p.add_goal(goals.Effort(p.muscle_names, name="excitation"))
+    p.add_goal(goals.Effort(["tau_crank"], name="crank_torque"))
+    p.initial("q:crank", 0.0)
+    p.initial("v:crank", MUSCLE_OMEGA)
+    p.periodic([f"a:{m}" for m in p.muscle_names])
+    return p
+
+
+def constant_cadence_guess(problem):
+    """Crank at 2 pi rad/s, the other independent coordinates at the reference pose, the rest by
+    :func:`pinped.guess.kinematic_guess` (closures, inverse dynamics, activations 0.05)."""
+    from ..guess import kinematic_guess
+
+    m = problem.model
+    t = problem.times
+    q = np.column_stack([MUSCLE_OMEGA * t if m.coordinate_names[i] == "crank" else np.full(len(t), m.reference_pose[i])
+                         for i in m.independent])
+    return kinematic_guess(problem, q)
+
+
+def _simple_pedaling(nodes):
+    from ..problems.simple_pedaling import simple_pedaling
+
+    return simple_pedaling(nodes=nodes)
+
+
+def _simple_guess(problem):
+    from ..problems.simple_pedaling import constant_speed_guess
+
+    return constant_speed_guess(problem)
+
+
+@dataclass
+class Case:
+    """A suite problem: ``build(nodes) -> Problem``; ``guess(problem) -> x0`` the default guess of
+    the reference solve (None: the straight line)."""
+
+    name: str
+    build: Callable
+    nodes: int
+    quick_nodes: int
+    guess: Callable | None = None
+
+
+CASES = {c.name: c for c in (
+    Case("di-transfer", double_integrator, 51, 11),
+    Case("di-bounded", lambda n: double_integrator(n, 5.0), 51, 11),
+    Case("pendulum-swingup", lambda n: _example("double_pendulum_swingup").build(n), 51, 21),
+    Case("reaching", lambda n: _example("reaching_two_link_arm").build(n), 51, 21),
+    Case("simple-pedaling", _simple_pedaling, 51, 21, _simple_guess),
+    Case("muscle-pedaling", muscle_pedaling, 21, 11, constant_cadence_guess),
+)}
+
+
+# --- runs -------------------------------------------------------------------------------------
+
+def run(problem, nlp, x0, solver, cap_s):
+    """One capped solve from the node-major x0 (multipliers 0); returns the Solution."""
+    from ..api import solve
+    from ..solvers.newton import NewtonOptions
+
+    if solver == "ipopt":
+        opts = {"max_iter": IPOPT_MAX_ITER, "max_wall_time": float(cap_s)}
+        stop = None
+    else:
+        kw = {"pinped-no-saddle-check": dict(check_inertia=False), "pinped-none": dict(globalization="none")}
+        opts = NewtonOptions(verbose=False, max_iter=PINPED_MAX_ITER, **kw.get(solver, {}))
+        t0 = time.perf_counter()
+
+        def stop():
+            return time.perf_counter() - t0 > cap_s
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # overflow in trial points the line search rejects
+        return solve(problem, solver="ipopt" if solver == "ipopt" else "newton", initial_guess=x0,
+                     options=opts, should_stop=stop, nlp=nlp)
+
+
+def final_residual(nlp, sol):
+    """pinped's |E|_inf (r_z = 0, r_u = 1) at the final primal-dual point of ``sol`` (nan if not finite)."""
+    from ..solvers.ipopt import newton_residual
+
+    return newton_residual(nlp, sol.x, sol.lam, sol.lam_bounds)
+
+
+def reduced_hessian_negative(nlp, sol):
+    """Number of negative eigenvalues of the reduced Hessian Z^T P Z at the final primal-dual point
+    of ``sol`` (r_z = 0, r_u = 1; P the primal block of the Newton matrix, Z the null space of the
+    equality and active-bound Jacobian A). :func:`pinped.solvers.newton.reduced_hessian_inertia`
+    where it answers (dense, small problems), else the same test with Z from a pivoted dense QR of
+    A^T (cheaper than the SVD; :func:`dense_reduced_eigenvalues`). None when x is not finite."""
+    from ..solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia
+
+    X = np.concatenate([sol.x, sol.lam, sol.lam_bounds])
+    if not np.all(np.isfinite(X)):
+        return None
+    S = _Saddle(nlp, NewtonOptions(r_z=0.0, r_u=1.0, verbose=False))
+    with np.errstate(all="ignore"):
+        _, ev = S.evaluate(X)
+        P = S.primal_block(ev)
+        neg = reduced_hessian_inertia(S, ev, P)[0]
+        if neg is None:
+            w = dense_reduced_eigenvalues(S, ev, P)
+            neg = int(np.sum(w < -1e-9 * max(1.0, float(np.max(np.abs(w), initial=1.0)))))
+    return int(neg)
+
+
+def dense_reduced_eigenvalues(S, ev, P):
+    """Eigenvalues (ascending) of Z^T P Z, Z an orthonormal basis of the null space of A = [J; B_A]
+    from the pivoted QR of A^T (rank: |R_ii| > 1e-12 |R_11|). Dense, O(n^2 m): meant for the few
+    thousand unknowns of the suite's larger problems."""
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
+    ka = S.bk[ev["active"]]
+    A = sp.vstack([ev["J"], sp.coo_matrix((np.ones(len(ka)), (np.arange(len(ka)), ka)),
+                                          shape=(len(ka), S.n))]).toarray()
+    if A.shape[0] == 0:
+        Z = np.eye(S.n)
+    else:
+        Q, R, _ = sla.qr(A.T, pivoting=True)
+        d = np.abs(np.diag(R))
+        Z = Q[:, int(np.sum(d > 1e-12 * d[0])):]
+    Hr = Z.T @ (P @ Z)
+    return np.linalg.eigvalsh(0.5 * (Hr + Hr.T))
+
+
+def row_of(case_name, problem, nlp, guess, solver, sol):
+    """A CSV row (dict) of one run; same_optimum and reference_objective are filled in later."""
+    from ..api import convergence_order
+
+    saddle = ""
+    if sol.converged or sol.status.startswith("saddle point"):  # a stationary point: minimum or saddle?
+        neg = sol.extra.get("reduced_hessian_negative")
+        neg = reduced_hessian_negative(nlp, sol) if neg is None else neg
+        saddle = "" if neg is None else bool(neg)
+    orders = convergence_order(sol.residual_history) if sol.converged else None
+    steps = sol.extra.get("steps")
+    capped = (sol.status.startswith("interrupted") or sol.status.startswith("maximum iterations")
+              or "Maximum_Iterations_Exceeded" in sol.status or "Maximum_WallTime_Exceeded" in sol.status)
+    return dict(problem=case_name, nodes=problem.nodes, guess=guess, solver=solver, converged=bool(sol.converged),
+                iterations=int(sol.iterations), wall_s=float(sol.wall_time_s), objective=float(sol.objective),
+                reference_objective=float("nan"), same_optimum=False, saddle=saddle,
+                convergence_order=orders[-1] if orders else "", capped=capped,
+                steps=" ".join(f"{k}={v}" for k, v in steps.items()) if steps else "",
+                E_inf_pinped=final_residual(nlp, sol), max_constraint_violation=float(sol.max_constraint_violation),
+                residual_tail=" ".join(f"{e:.1e}" for e in sol.residual_history[-4:]), status=sol.status)
+
+
+def _best(pairs):
+    """The lowest-objective (row, Solution) among converged, non-saddle ones, else None."""
+    ok = [(r, s) for r, s in pairs if r["converged"] and r["saddle"] is not True and np.isfinite(r["objective"])]
+    return min(ok, key=lambda rs: rs[0]["objective"]) if ok else None
+
+
+def _residual_key(pair):
+    e = pair[0]["E_inf_pinped"]
+    return e if np.isfinite(e) else np.inf
+
+
+def reference_solve(case, nodes, cap_s, echo=None, solvers=("pinped", "ipopt")):
+    """Solve ``case`` at ``nodes`` from its default guess with ``solvers``. Returns (problem, nlp,
+    x_default, best (row, Solution) or None, the (row, Solution) pairs of all runs)."""
+    from ..guess import straight_line_guess
+    from ..transcription import Transcription
+
+    problem = case.build(nodes)
+    nlp = Transcription(problem)
+    x0 = (case.guess or straight_line_guess)(problem)
+    pairs = []
+    for solver in solvers:
+        sol = run(problem, nlp, x0, solver, cap_s)
+        pairs.append((row_of(case.name, problem, nlp, "default", solver, sol), sol))
+        if echo:
+            echo(pairs[-1][0], reference=True)
+    return problem, nlp, x0, _best(pairs), pairs
+
+
+def perturbed(problem, nlp, x_ref, size, seed=PERTURBATION_SEED):
+    """x_ref + size * xi * scale (see the module docstring), clipped to the bounds."""
+    W = np.asarray(x_ref, float).reshape(problem.nodes, -1)
+    scale = np.maximum(np.max(np.abs(W), axis=0), 1e-3)
+    xi = np.random.default_rng(seed).standard_normal(W.shape)
+    return np.clip((W + size * xi * scale).ravel(), nlp.x_lb, nlp.x_ub)
+
+
+def coarse_nodes(nodes):
+    """Node count of the grid with every other interval: (nodes - 1) // 2 + 1, at least 3."""
+    return max(3, (nodes - 1) // 2 + 1)
+
+
+def guesses(case, problem, nlp, reference, coarse, names=GUESSES):
+    """Initial guesses by name (see :data:`GUESSES`) from the reference and coarse-grid Solutions."""
+    from ..guess import straight_line_guess
+    from ..warmstart import interpolate_solution
+
+    out = {}
+    for g in names:
+        if g == "straight-line":
+            out[g] = straight_line_guess(problem)
+        elif g == "zeros":
+            out[g] = np.zeros(nlp.n)
+        elif g in PERTURBATIONS:
+            out[g] = perturbed(problem, nlp, reference.x, PERTURBATIONS[g])
+        elif g == "coarse-grid":
+            out[g] = interpolate_solution(coarse, problem)
+        else:
+            raise InputError(f"guess '{g}': expected one of {', '.join(GUESSES)}")
+    return out
+
+
+def run_case(case, nodes, cap_s, guess_names=GUESSES, solvers=SOLVERS, echo=None,
+             reference_solvers=("pinped", "ipopt")):
+    """All runs of one problem; returns (rows, notes). ``echo(row)`` is called after each run;
+    ``reference_solvers`` solve for the reference and coarse-grid solutions."""
+    from ..guess import straight_line_guess
+
+    problem, nlp, x_default, ref, ref_pairs = reference_solve(case, nodes, cap_s, echo, reference_solvers)
+    notes = {"reference_solver": ref[0]["solver"] if ref else None}
+    if ref is None:  # no converged reference: perturb the best final point anyway, and say so
+        ref = min(ref_pairs, key=_residual_key)
+    coarse = None
+    if "coarse-grid" in guess_names:
+        _, _, _, coarse, coarse_pairs = reference_solve(case, coarse_nodes(nodes), cap_s, None, reference_solvers)
+        notes["coarse_solver"] = coarse[0]["solver"] if coarse else None
+        coarse = (coarse or min(coarse_pairs, key=_residual_key))[1]
+    x0s = guesses(case, problem, nlp, ref[1], coarse, guess_names)
+    default_is_straight = case.guess is None or np.array_equal(x_default, straight_line_guess(problem))
+    rows = []
+    for g, x0 in x0s.items():
+        for solver in solvers:
+            reuse = [r for r, _ in ref_pairs if r["solver"] == solver] if g == "straight-line" and default_is_straight else []
+            row = dict(reuse[0], guess=g) if reuse else row_of(case.name, problem, nlp, g, solver,
+                                                                  run(problem, nlp, x0, solver, cap_s))
+            rows.append(row)
+            if echo:
+                echo(row)
+    best = _best([(r, None) for r in rows + [r for r, _ in ref_pairs]])
+    j_best = best[0]["objective"] if best else float("nan")
+    for r in rows:
+        r["reference_objective"] = ref[0]["objective"] if notes["reference_solver"] else float("nan")
+        r["same_optimum"] = bool(r["converged"] and r["saddle"] is not True
+                                 and abs(r["objective"] - j_best) <= SAME_OPTIMUM_RTOL * max(abs(j_best), 1e-12))
+    notes["best_objective"] = j_best
+    notes["reference_runs"] = [{k: r[k] for k in ("solver", "converged", "iterations", "objective", "status")}
+                               for r, _ in ref_pairs]
+    return rows, notes
+
+
+# --- summaries and files ----------------------------------------------------------------------
+
+def summary(rows, solvers=SOLVERS):
+    """Per solver: runs, converged, reached the best optimum, saddles, median iterations over its
+    converged runs, and the smallest terminal convergence order of a converged run."""
+    out = {}
+    for s in solvers:
+        rs = [r for r in rows if r["solver"] == s]
+        conv = [r for r in rs if r["converged"]]
+        orders = [r["convergence_order"] for r in conv if r["convergence_order"] != ""]
+        out[s] = dict(runs=len(rs), converged=len(conv), same_optimum=sum(r["same_optimum"] for r in rs),
+                      saddles=sum(r["saddle"] is True for r in rs),
+                      median_iterations=float(np.median([r["iterations"] for r in conv])) if conv else None,
+                      min_convergence_order=min(orders) if orders else None,
+                      orders_below_1_8=sum(o < 1.8 for o in orders))
+    return out
+
+
+def paired_median_iterations(rows, a="pinped", b="ipopt"):
+    """Median iterations of solvers a and b over the (problem, guess) pairs both solved; (n, ma, mb)."""
+    it = {(r["problem"], r["guess"], r["solver"]): r for r in rows if r["converged"]}
+    keys = [(p, g) for (p, g, s) in it if s == a and (p, g, b) in it]
+    if not keys:
+        return 0, None, None
+    return (len(keys), float(np.median([it[(p, g, a)]["iterations"] for p, g in keys])),
+            float(np.median([it[(p, g, b)]["iterations"] for p, g in keys])))
+
+
+def csv_text(rows):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items() if k in CSV_COLUMNS})
+    return buf.getvalue()
+
+
+def _fmt_row(r):
+    order = f"{r['convergence_order']:.2f}" if r["convergence_order"] != "" else "-"
+    mark = "ok" if r["converged"] else "FAIL"
+    flags = (" saddle" if r["saddle"] is True else "") + (" capped" if r["capped"] else "") + \
+            (" same-opt" if r["same_optimum"] else "")
+    return (f"{r['problem']:<17} {r['guess']:<15} {r['solver']:<23} {mark:<4} {r['iterations']:5d} "
+            f"{r['wall_s']:8.2f} {r['objective']:13.7g} {order:>5}{flags}")
+
+
+def table_text(rows):
+    head = f"{'problem':<17} {'guess':<15} {'solver':<23} {'conv':<4} {'iter':>5} {'wall_s':>8} {'objective':>13} {'order':>5}"
+    return "\n".join([head] + [_fmt_row(r) for r in rows])
+
+
+def summary_text(rows, solvers=SOLVERS):
+    s = summary(rows, solvers)
+    lines = [f"{'solver':<23} {'converged':>10} {'same optimum':>13} {'saddles':>7} {'median iter':>11} {'min order':>9}"]
+    for name, v in s.items():
+        med = f"{v['median_iterations']:.0f}" if v["median_iterations"] is not None else "-"
+        mo = f"{v['min_convergence_order']:.2f}" if v["min_convergence_order"] is not None else "-"
+        lines.append(f"{name:<23} {v['converged']:>4}/{v['runs']:<5} {v['same_optimum']:>7}/{v['runs']:<5} "
+                     f"{v['saddles']:>7} {med:>11} {mo:>9}")
+    n, ma, mb = paired_median_iterations(rows)
+    if n:
+        lines.append(f"on the {n} runs both pinped and ipopt converged: median iterations pinped {ma:.0f}, ipopt {mb:.0f}")
+    return "\n".join(lines)
+
+
+@bench.command("robustness")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
+@click.option("--quick", is_flag=True, help=f"CI-sized run: fewer nodes, {QUICK_CAP_S:g} s cap per run")
+@click.option("--problems", "problem_names", default=None,
+              help=f"comma-separated subset of {', '.join(CASES)} [default: all]")
+@click.option("--max-time", type=float, default=None,
+              help=f"wall-time cap per run, s [default: {FULL_CAP_S:g}; --quick: {QUICK_CAP_S:g}]")
+def robustness_cmd(out, quick, problem_names, max_time):
+    """Convergence suite: every problem x initial guess x solver (pinped's globalization variants
+    and IPOPT); writes DIR/robustness.csv and DIR/summary.json and prints success rates and median
+    iterations per solver."""
+    names = [s.strip() for s in problem_names.split(",") if s.strip()] if problem_names else list(CASES)
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        raise InputError(f"--problems: unknown problem(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
+    cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
+    if not cap > 0:
+        raise InputError(f"--max-time {cap}: need a positive number of seconds")
+    click.echo(f"caps per run: pinped {PINPED_MAX_ITER} iterations, IPOPT {IPOPT_MAX_ITER}, wall time {cap:g} s")
+    rows, notes = [], {}
+
+    def echo(row, reference=False):
+        click.echo(("reference " if reference else "") + _fmt_row(row))
+
+    for name in names:
+        case = CASES[name]
+        nodes = case.quick_nodes if quick else case.nodes
+        click.echo(f"== {name}, {nodes} nodes")
+        case_rows, notes[name] = run_case(case, nodes, cap, echo=echo)
+        notes[name]["nodes"] = nodes
+        rows += case_rows
+        atomic.write_text(os.path.join(out, "robustness.csv"), csv_text(rows))  # partial results survive
+    atomic.write_json(os.path.join(out, "summary.json"), {
+        "solvers": summary(rows), "problems": notes, "cap_s": cap, "pinped_max_iter": PINPED_MAX_ITER,
+        "ipopt_max_iter": IPOPT_MAX_ITER, "guesses": list(GUESSES), "perturbation_seed": PERTURBATION_SEED,
+        "quick": bool(quick)})
+    click.echo(table_text(rows))
+    click.echo(summary_text(rows))
+    click.echo(f"results in {out}/ (robustness.csv, summary.json)")
