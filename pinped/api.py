@@ -6,7 +6,7 @@ import time
 import numpy as np
 
 from .errors import ProblemError, SolverError
-from .guess import straight_line_guess
+from .guess import repair_closures, straight_line_guess
 from .solution import Solution
 from .transcription import Transcription
 
@@ -36,7 +36,7 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     t0 = time.perf_counter()
     nlp = nlp or Transcription(problem)
     t_setup = time.perf_counter() - t0
-    x0 = _initial_x(problem, nlp, initial_guess)
+    x0, closure_residual = repair_closures(problem, _initial_x(problem, nlp, initial_guess))
     lam0 = lamb0 = None
     if isinstance(initial_guess, Solution) and initial_guess.nodes == problem.nodes \
             and len(initial_guess.lam) == nlp.m:
@@ -48,10 +48,12 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     elif solver == "ipopt":
         from .solvers.ipopt import solve_ipopt
 
-        res = solve_ipopt(nlp, x0, options, callback)
+        res = solve_ipopt(nlp, x0, options, callback, should_stop)
     else:
         raise SolverError(f"solver '{solver}': expected 'newton' or 'ipopt'")
-    return package(problem, nlp, res, solver, time.perf_counter() - t0, t_setup)
+    sol = package(problem, nlp, res, solver, time.perf_counter() - t0, t_setup)
+    sol.extra["initial_closure_residual"] = closure_residual
+    return sol
 
 
 def package(problem, nlp, res, solver, wall, t_setup=0.0) -> Solution:

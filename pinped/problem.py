@@ -103,8 +103,8 @@ class Problem:
         """Add a torque actuator on ``coordinate`` with bounds [lower, upper]; returns its name."""
         self.model.coordinate_index(coordinate)
         name = name or f"tau_{coordinate}"
-        self.torques.append(Torque(name, coordinate, float(lower), float(upper)))
         self._check_bound(f"u:{name}", lower, upper)
+        self.torques.append(Torque(name, coordinate, float(lower), float(upper)))
         return name
 
     def use_muscles(self):

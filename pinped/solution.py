@@ -15,6 +15,12 @@ from .errors import InputError
 from .io import atomic
 
 
+def _json_number(v):
+    """JSON has no NaN or infinity: write null."""
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
 @dataclass
 class Solution:
     """Result of a solve. Arrays are node-major: ``q[k]`` is the configuration at ``time[k]``.
@@ -60,8 +66,8 @@ class Solution:
                  status=self.status, nodes=int(self.nodes), iterations=int(self.iterations),
                  residual_history=[float(r) for r in self.residual_history],
                  unknowns=int(self.unknowns), primal_unknowns=int(self.primal_unknowns),
-                 objective=float(self.objective),
-                 max_constraint_violation=float(self.max_constraint_violation),
+                 objective=_json_number(self.objective),
+                 max_constraint_violation=_json_number(self.max_constraint_violation),
                  wall_time_s=float(self.wall_time_s), goal_values=self.goal_values,
                  model=self.model_path, history=self.history)
         s.update(self.extra)
@@ -105,8 +111,10 @@ class Solution:
         known = {f for f in cls.__dataclass_fields__}
         extra = {k: v for k, v in s.items() if k not in known and k not in ("model",)}
         return cls(problem=s["problem"], solver=s["solver"], converged=s["converged"], status=s["status"],
-                   nodes=s["nodes"], iterations=s["iterations"], objective=s["objective"],
-                   max_constraint_violation=s["max_constraint_violation"], wall_time_s=s["wall_time_s"],
+                   nodes=s["nodes"], iterations=s["iterations"],
+                   objective=float("nan") if s["objective"] is None else s["objective"],
+                   max_constraint_violation=float("inf") if s["max_constraint_violation"] is None
+                   else s["max_constraint_violation"], wall_time_s=s["wall_time_s"],
                    unknowns=s["unknowns"], primal_unknowns=s["primal_unknowns"],
                    residual_history=s["residual_history"], time=z["time"], q=z["q"], v=z["v"], qdd=z["qdd"],
                    controls=z["controls"], coordinate_names=[str(c) for c in z["coordinate_names"]],

@@ -1,3 +1,9 @@
+import os
+
+# The dense LAPACK calls of the tests are small; BLAS threads only contend on a 2-core machine
+# (measured: a 300 x 420 SVD took 0.055 s with one thread and 2.2 s with the default under load).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import sys
 from pathlib import Path
 

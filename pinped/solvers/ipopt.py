@@ -73,8 +73,8 @@ def ipopt_options(options=None) -> dict:
 class _Callbacks:
     """cyipopt's problem object: the NLP's callbacks, timed, plus the per-iteration history."""
 
-    def __init__(self, nlp, callback, t0):
-        self.nlp, self.callback, self.t0 = nlp, callback, t0
+    def __init__(self, nlp, callback, t0, should_stop=None):
+        self.nlp, self.callback, self.t0, self.should_stop = nlp, callback, t0, should_stop
         self.history = []
         self.eval_time = dict(objective=0.0, gradient=0.0, constraints=0.0, jacobian=0.0, hessian=0.0)
         self.eval_count = dict.fromkeys(self.eval_time, 0)
@@ -115,14 +115,14 @@ class _Callbacks:
         self.history.append(rec)
         if self.callback:
             self.callback(rec)
-        return True
+        return not (self.should_stop and self.should_stop())  # False stops IPOPT (Ctrl-C)
 
 
-def solve_ipopt(nlp, x0, options=None, callback=None) -> SolverResult:
+def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None) -> SolverResult:
     """Solve ``nlp`` (a :class:`pinped.transcription.nlp.NLP`) with IPOPT from ``x0``.
 
     ``options``: see :func:`ipopt_options`. ``callback(record)`` after every IPOPT iteration with
-    the history record: iter, E_inf = max(inf_pr, inf_du) (IPOPT's unscaled constraint violation
+    the history record (``should_stop()`` returning True stops IPOPT cleanly): iter, E_inf = max(inf_pr, inf_du) (IPOPT's unscaled constraint violation
     and scaled dual infeasibility), phi = f(x_k) (IPOPT's filter has no single merit value), step =
     alpha_pr, time_s, and IPOPT's inf_pr, inf_du, mu, restoration. ``info`` holds IPOPT's status code,
     the options used, the time and count of each NLP callback, and ``E_inf_newton``: pinped's
@@ -131,7 +131,7 @@ def solve_ipopt(nlp, x0, options=None, callback=None) -> SolverResult:
     cyipopt = _cyipopt()
     t0 = time.perf_counter()
     opts = ipopt_options(options)
-    cb = _Callbacks(nlp, callback, t0)
+    cb = _Callbacks(nlp, callback, t0, should_stop)
     m = nlp.m
     prob = cyipopt.Problem(n=nlp.n, m=m, problem_obj=cb,
                            lb=np.where(np.isfinite(nlp.x_lb), nlp.x_lb, -_INF),

@@ -261,10 +261,10 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     for k in range(o.max_iter + 1):
         e_inf = float(np.max(np.abs(E), initial=0.0))
         phi = 0.5 * float(E @ E)
-        if not np.isfinite(phi):
-            return done(False, f"non-finite values at iteration {k}", k)
         if k == 0:
             record(0, E, phi, 0.0, "start")
+        if not np.isfinite(phi):
+            return done(False, f"non-finite values at iteration {k}", k)
         if e_inf <= o.tol:
             if o.globalization == "al" and o.check_inertia and k < o.max_iter:
                 neg, M, wmin = reduced_hessian_inertia(S, ev, S.primal_block(ev))
@@ -396,6 +396,8 @@ def _escape(S, X, M):
                 best = (mt, Xt, alpha)
         if best is not None and best[0] < m0:
             break
+    if best is None:  # every trial point non-finite: stay (the caller then reports the saddle)
+        best = (m0, X, 0.0)
     Xt = best[1]
     E, ev = S.evaluate(Xt)
     return Xt, E, ev, best[2]
