@@ -310,3 +310,23 @@ def test_plot_sweep_lines_and_errors(tmp_path):
         plot_sweep(f, "cadence_rpm", "peak")
     with pytest.raises(InputError, match=r"column 'point' is not numeric"):
         plot_sweep(f, "point", "objective")
+
+
+def test_pinped_plot_dispatches_a_sweep_csv(tmp_path):
+    """`pinped plot DIR/sweep.csv --x ... --y ...` draws the sweep figure (issue 11 item 4)."""
+    import csv as _csv
+    import subprocess
+    import sys
+
+    path = tmp_path / "sweep.csv"
+    with open(path, "w", newline="") as f:
+        w = _csv.writer(f)
+        w.writerow(["point", "cadence_rpm", "converged", "objective"])
+        for i, c in enumerate((50, 60, 70)):
+            w.writerow([f"p{i}", c, "True", 0.001 * c])
+    r = subprocess.run([sys.executable, "-m", "pinped", "plot", str(path), "--x", "cadence_rpm",
+                        "--out", str(tmp_path / "fig.png")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = subprocess.run([sys.executable, "-m", "pinped", "plot", str(path)], capture_output=True, text=True)
+    assert r.returncode == 2 and "needs --x" in r.stderr and "Traceback" not in r.stderr
