@@ -24,7 +24,7 @@ Units: (rad/s)^2, rad^2, excitation^2; the weights are per second of motion.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +69,8 @@ class PedalingSetup:
     load_torque: float  # constant torque (N m, < 0) or the ergometer's k (N m s)
     reference: np.ndarray  # Fourier coefficients of the reference pedal angle (rad)
     reference_csv: str
+    options: dict  # the build options (JSON-able; summary.json "build_options", for rebuilding)
+    continuation: list = field(default_factory=list)  # steps run by pedaling_continuation
 
 
 # --- reference pedal angle --------------------------------------------------------------------
@@ -106,7 +108,7 @@ def read_reference(path=None):
     th = data[:, 0]
     dec = np.flatnonzero(np.diff(th) <= 0)
     if len(dec):
-        raise InputError(f"{path}: crank_angle_deg must increase strictly; row {dec[0] + 2} "
+        raise InputError(f"{path}: crank_angle_deg must increase strictly; data row {dec[0] + 2} "
                          f"({th[dec[0] + 1]:g}) follows {th[dec[0]]:g}")
     if th[-1] - th[0] >= 360.0:
         raise InputError(f"{path}: crank angles span {th[-1] - th[0]:g} deg; give one revolution (< 360 deg)")
@@ -171,7 +173,10 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
         p.periodic([f"q:{c}" for c in ind] + [f"v:{c}" for c in ind] + acts, {"q:crank": 2 * np.pi})
     else:
         p.periodic(acts)
-    p.pedaling = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv))
+    options = dict(nodes=nodes, cycles=cycles, dt=dt, cadence_rpm=cadence_rpm, work_per_cycle=work_per_cycle,
+                   w_speed=w_speed, w_pedal=w_pedal, w_effort=w_effort, reference_csv=str(ref_csv),
+                   periodic=periodic, quadrature=p.quadrature, load=load, harmonics=harmonics)
+    p.pedaling = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv), options)
     return p
 
 
@@ -181,140 +186,57 @@ def load_torque(setup: PedalingSetup, v_crank):
     return np.full_like(v, setup.load_torque) if setup.load == "constant" else -setup.load_torque * v
 
 
-# --- initial guess ----------------------------------------------------------------------------
+# --- summary ----------------------------------------------------------------------------------
 
-#: Fourier harmonics of the guessed ankle trajectories
-_ANKLE_HARMONICS = 12
-
-
-def pose_from_pedal_angles(model, theta, beta_r, beta_l, q_start=None, tol=1e-12):
-    """Configuration (n,) at crank angle theta with the foot angles beta_r, beta_l (rad): Newton on
-    the loop closures and hip + knee + ankle = beta for the six leg coordinates (crank held),
-    started from ``q_start`` (default: the reference pose). Returns (q, residual)."""
-    from ..model.kinematics import closure_function
-
-    ix = model.coordinate_index
-    q = (model.reference_pose if q_start is None else q_start).copy()
-    q[ix("crank")] = theta
-    legs = [ix(f"{j}_{s}") for s in SIDES for j in ("hip", "knee", "ankle")]
-    S = np.zeros((2, model.nq))
-    for r, s in enumerate(SIDES):
-        S[r, [ix(f"hip_{s}"), ix(f"knee_{s}"), ix(f"ankle_{s}")]] = 1.0
-    fun = closure_function(model)
-    res = np.inf
-    for _ in range(50):
-        phi, J = fun(q)
-        F = np.concatenate([np.asarray(phi).ravel(), S @ q - (beta_r, beta_l)])
-        res = float(np.max(np.abs(F)))
-        if res <= tol:
-            break
-        step = np.linalg.solve(np.vstack([np.asarray(J), S])[:, legs], -F)
-        lim = np.max(np.abs(step))
-        q[legs] += step * (min(1.0, 0.3 / lim) if lim > 0 else 1.0)
-    return q, res
+def last_cycle(problem):
+    """Node indices of the last crank cycle (the whole grid for one cycle)."""
+    st = problem.pedaling
+    per = (problem.nodes - 1) / st.cycles  # intervals per cycle
+    return np.arange(int(round(problem.nodes - 1 - per)), problem.nodes)
 
 
-def ankle_trajectories(problem, samples=180):
-    """Fourier coefficients (rad) of ankle_r and ankle_l as functions of the crank angle when the
-    feet follow the reference pedal angles over one revolution (continuation in 2 deg steps)."""
-    model, ref = problem.model, fourier(problem.pedaling.reference)
-    ix = model.coordinate_index
-    th = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    q = None
-    ank = np.empty((samples, 2))
-    for k, t in enumerate(th):
-        q, res = pose_from_pedal_angles(model, t, float(ref(t)), float(ref(t + np.pi)), q)
-        if res > 1e-8:
-            raise ProblemError(f"{model.where}: the feet cannot follow the reference pedal angles at crank "
-                               f"{np.degrees(t):.0f} deg (closure residual {res:.1e}); check {problem.pedaling.reference_csv}")
-        ank[k] = q[ix("ankle_r")], q[ix("ankle_l")]
-    return [fit_reference(th, ank[:, j], _ANKLE_HARMONICS) for j in range(2)]
+def summarize(problem, solution) -> dict:
+    """Pedaling figures of a solution, over the last crank cycle: mean cadence (rpm), work the
+    load absorbed (J, trapezoid of -tau_load v like the collocation), RMS pedal-angle error of both
+    feet (deg), symmetry error (RMS of right activations minus left activations half a cycle
+    earlier, linear interpolation in time), plus the load model, build options and continuation."""
+    st = problem.pedaling
+    k = last_cycle(problem)
+    t = np.asarray(solution.time)[k]
+    names = list(solution.coordinate_names)
+    q, v = np.asarray(solution.q)[k], np.asarray(solution.v)[k]
+    ic = names.index("crank")
+    cadence = (q[-1, ic] - q[0, ic]) / (t[-1] - t[0]) * 60.0 / (2 * np.pi)
+    work = -float(np.trapezoid(load_torque(st, v[:, ic]) * v[:, ic], t))
+    ref = fourier(st.reference)
+    err = []
+    for side, shift in (("r", 0.0), ("l", np.pi)):
+        beta = sum(q[:, names.index(f"{j}_{side}")] for j in ("hip", "knee", "ankle"))
+        err.append(beta - np.asarray([float(ref(th + shift)) for th in q[:, ic]]))
+    act = np.asarray(solution.activation)
+    mus = list(solution.muscle_names)
+    right = [m for m in mus if m.endswith("_r")]
+    T = np.asarray(solution.time)
+    diffs = []
+    for m in right:
+        left = act[:, mus.index(m[:-2] + "_l")]
+        tl = t - st.cycle / 2
+        if st.periodic:
+            tl = np.mod(tl - T[0], T[-1] - T[0]) + T[0]
+        diffs.append(act[k, mus.index(m)] - np.interp(tl, T, left))
+    return dict(cadence_rpm=float(cadence), work_per_cycle_J=work,
+                pedal_angle_rms_deg=float(np.degrees(np.sqrt(np.mean(np.concatenate(err) ** 2)))),
+                symmetry_error=float(np.sqrt(np.mean(np.square(diffs)))),
+                crank_load=dict(model=st.load, **({"torque_N_m": st.load_torque} if st.load == "constant"
+                                                  else {"k_N_m_s": st.load_torque})),
+                build_options=dict(st.options), continuation=list(st.continuation),
+                continuation_time_s=float(sum(r["wall_time_s"] for r in st.continuation)))
 
 
-def _fourier_derivatives(c, x):
-    """Value, first and second derivative of the Fourier series c at angles x (arrays)."""
-    f, d1, d2 = np.full_like(x, c[0]), np.zeros_like(x), np.zeros_like(x)
-    for k in range(1, (len(c) - 1) // 2 + 1):
-        a, b = c[2 * k - 1], c[2 * k]
-        cs, sn = np.cos(k * x), np.sin(k * x)
-        f += a * cs + b * sn
-        d1 += k * (-a * sn + b * cs)
-        d2 += -k * k * (a * cs + b * sn)
-    return f, d1, d2
+def entry():
+    """Registry entry: build, continuation as the initial guess, summary."""
+    from .pedaling_continuation import continuation
+    from .registry import Entry
 
+    return Entry(build, lambda problem: continuation(problem, log=print), summarize)
 
-def static_activations(problem, W, a_min=0.01):
-    """Activations and closure forces that balance the multibody equations at each node (rows of the
-    node-major array W, shape (N, nw), modified in place): min |residual|^2 + 1e-3 |a|^2 with
-    a_min <= a <= 1 (scipy lsq_linear; the muscle forces are affine in a). Returns the largest
-    remaining residual (N m)."""
-    import pinocchio as pin
-    from scipy.optimize import lsq_linear
-
-    from ..model.kinematics import closure_rates_function
-    from ..muscles.dynamics import muscle_torque_function
-    from .loads import load_function
-
-    model, lay = problem.model, problem.layout
-    nm, nf = lay.nm, lay.nf
-    tau_m = muscle_torque_function(model).map(nm + 1)
-    g_load = load_function(problem)
-    rates = closure_rates_function(model)
-    data = model.pin.createData()
-    eps = np.sqrt(1e-3)
-    worst = 0.0
-    for k, t in enumerate(problem.times):
-        q, v, qdd = W[k, lay.q], W[k, lay.v], W[k, lay.qdd]
-        T = np.asarray(tau_m(q, v, np.hstack([np.zeros((nm, 1)), np.eye(nm)])))
-        Am = T[:, 1:] - T[:, :1]
-        J = np.asarray(rates(q, v, qdd)[1])
-        b = pin.rnea(model.pin, data, q, v, qdd) - T[:, 0] - np.asarray(g_load(W[k], t)).ravel()
-        A = np.block([[Am, J.T], [eps * np.eye(nm), np.zeros((nm, nf))]])
-        rhs = np.concatenate([b, np.zeros(nm)])
-        lo = np.concatenate([np.full(nm, a_min), np.full(nf, -np.inf)])
-        hi = np.concatenate([np.ones(nm), np.full(nf, np.inf)])
-        sol = lsq_linear(A, rhs, bounds=(lo, hi), method="bvls")
-        W[k, lay.a], W[k, lay.f] = sol.x[:nm], sol.x[nm:]
-        worst = max(worst, float(np.max(np.abs(Am @ sol.x[:nm] + J.T @ sol.x[nm:] - b))))
-    return worst
-
-
-def excitations_for(model, a, adot):
-    """Excitations u (clipped to [0, 1]) that give the activation rates adot at activations a
-    (eq. 27 inverted branch by branch; arrays (N, n_muscles))."""
-    tr = np.array([m.tau_rise for m in model.muscles])
-    tf = np.array([m.tau_fall for m in model.muscles])
-    c1, c2 = 1 / tr - 1 / tf, 1 / tf
-    # u >= a: c1 u^2 + (c2 - c1 a) u - (c2 a + adot) = 0, positive root
-    bq = c2 - c1 * a
-    up = (-bq + np.sqrt(np.maximum(bq * bq + 4 * c1 * (c2 * a + adot), 0.0))) / (2 * c1)
-    u = np.where(adot >= 0, up, a + adot / c2)
-    return np.clip(u, 0.0, 1.0)
-
-
-def kinematic_pedaling_guess(problem):
-    """Node-major x0: crank at constant speed, ankles such that the feet follow the reference pedal
-    angles, hips and knees from the closures (pinped.guess.kinematic_guess), activations and closure
-    forces from :func:`static_activations`, their rates by differences in time, excitations from
-    eq. 27 inverted."""
-    from ..guess import kinematic_guess
-
-    st, model = problem.pedaling, problem.model
-    t = problem.times
-    th = st.omega * t
-    cr, cl = ankle_trajectories(problem)
-    names = [model.coordinate_names[i] for i in model.independent]
-    cols = {"crank": (th, np.full_like(th, st.omega), np.zeros_like(th))}
-    for s, c in (("r", cr), ("l", cl)):
-        f, d1, d2 = _fourier_derivatives(c, th)
-        cols[f"ankle_{s}"] = (f, d1 * st.omega, d2 * st.omega ** 2)
-    if set(names) != set(cols):
-        raise ProblemError(f"{model.where}: the pedaling guess expects independent coordinates crank, ankle_r, "
-                           f"ankle_l; the model has {', '.join(names)}")
-    q_ind, v_ind, a_ind = (np.column_stack([cols[n][j] for n in names]) for j in range(3))
-    lay = problem.layout
-    W = kinematic_guess(problem, q_ind, v_ind, a_ind).reshape(problem.nodes, lay.size)
-    static_activations(problem, W)
-    W[:, lay.adot] = np.gradient(W[:, lay.a], t, axis=0)
-    W[:, lay.u_muscle] = excitations_for(model, W[:, lay.a], W[:, lay.adot])
-    return W.ravel()

@@ -1,0 +1,161 @@
+"""Physical check of a solved result: forward simulation under the optimal controls.
+
+The equations of motion are integrated from the solved initial state (q, v, activations at t = 0)
+with scipy's ``solve_ivp`` (LSODA, rtol 1e-9, atol 1e-10) under the solved controls, interpolated
+linearly between the nodes as the trapezoidal collocation does. Dynamics, in the full coordinates
+with the loop closures as constraints (index-1 form, Baumgarte stabilization of the position and
+velocity drift with rate ``BAUMGARTE`` 1/s)::
+
+    [ M(q)   -Jphi^T ] [ qdd ]   [ B u + tau_muscles(q, v, a) + g_loads(q, v) - h(q, v) ]
+    [ Jphi     0     ] [  f  ] = [ -dJphi v - 2 b Jphi v - b^2 phi(q)                     ]
+    adot = g(u, a)  (the activation dynamics of the model's muscles)
+
+with M and h from Pinocchio (``crba``, ``nonLinearEffects``), the closures, muscle torques,
+activation dynamics and loads from the same CasADi expressions the transcription uses. The
+deviation from the collocated trajectory at the node times is the error measure:
+``forward_simulation_error`` = max over nodes and coordinates of |q_sim - q_col| (rad). It measures
+the discretization (trapezoidal rule on stiff activation dynamics, open-loop drift), not the solver:
+``node_rate_residual`` checks that the simulated equations give the collocated rates at the nodes.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from .errors import InputError
+from .io import atomic
+
+#: Baumgarte stabilization rate of the loop closures (1/s)
+BAUMGARTE = 20.0
+RTOL, ATOL = 1e-9, 1e-10
+
+
+class _Dynamics:
+    """Right-hand side of the forward dynamics of a problem's model under given node controls."""
+
+    def __init__(self, problem, time, controls):
+        from .model.kinematics import closure_rates_function
+        from .muscles.dynamics import activation_rate, muscle_torque_function
+        from .problems.loads import load_function
+
+        model, lay = problem.model, problem.layout
+        self.model, self.lay, self.n, self.nm = model, lay, model.nq, lay.nm
+        self.time = np.asarray(time, float)
+        self.U = np.asarray(controls, float)  # (N, n_u): torques then excitations, as the layout
+        self.B = np.zeros((model.nq, lay.nt))
+        for j, tq in enumerate(problem.torques):
+            self.B[model.coordinate_index(tq.coordinate), j] = 1.0
+        self.data = model.pin.createData()
+        self.rates = closure_rates_function(model) if model.loops else None
+        self.muscles = bool(self.nm)
+        if self.muscles:
+            self.tau_m = muscle_torque_function(model)
+            u, a = ca.SX.sym("u", self.nm), ca.SX.sym("a", self.nm)
+            self.adot = ca.Function("adot", [u, a], [activation_rate(model, u, a)])
+        self.loads = load_function(problem)
+        self.w = np.zeros(lay.size)  # node vector handed to the load function
+
+    def controls(self, t):
+        return np.array([np.interp(t, self.time, self.U[:, j]) for j in range(self.U.shape[1])])
+
+    def __call__(self, t, y):
+        n, nm, lay = self.n, self.nm, self.lay
+        q, v, a = y[:n], y[n:2 * n], y[2 * n:]
+        u = self.controls(t)
+        M = pin.crba(self.model.pin, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        rhs = self.B @ u[: lay.nt] - pin.nonLinearEffects(self.model.pin, self.data, q, v)
+        self.w[lay.q], self.w[lay.v] = q, v
+        rhs += np.asarray(self.loads(self.w, t)).ravel()
+        if self.muscles:
+            rhs += np.asarray(self.tau_m(q, v, a)).ravel()
+        if self.rates is not None:
+            phi, J, Jv, dJv = (np.asarray(z) for z in self.rates(q, v, np.zeros(n)))
+            b = BAUMGARTE
+            gamma = -dJv.ravel() - 2 * b * Jv.ravel() - b * b * phi.ravel()
+            k = J.shape[0]
+            K = np.block([[M, -J.T], [J, np.zeros((k, k))]])
+            qdd = np.linalg.solve(K, np.concatenate([rhs, gamma]))[:n]
+        else:
+            qdd = np.linalg.solve(M, rhs)
+        adot = np.asarray(self.adot(u[lay.nt:], a)).ravel() if self.muscles else np.zeros(0)
+        return np.concatenate([v, qdd, adot])
+
+
+def forward_simulation(problem, solution) -> dict:
+    """Integrate ``problem``'s dynamics under ``solution``'s controls from its initial state and
+    compare with its trajectory at the node times. Returns a dict of deviations (rad, rad/s,
+    activation units) and the integrator's statistics."""
+    t = np.asarray(solution.time, float)
+    lay = problem.layout
+    controls = np.asarray(solution.controls, float).reshape(len(t), -1)
+    if controls.shape[1] != lay.nt + lay.nm:
+        raise InputError(f"result has {controls.shape[1]} controls; problem '{problem.name}' has {lay.nt + lay.nm}")
+    act = np.asarray(solution.activation, float).reshape(len(t), -1) if lay.nm else np.zeros((len(t), 0))
+    y0 = np.concatenate([solution.q[0], solution.v[0], act[0]])
+    rhs = _Dynamics(problem, t, controls)
+    sim = solve_ivp(rhs, (t[0], t[-1]), y0, method="LSODA", t_eval=t, rtol=RTOL, atol=ATOL)
+    if not sim.success or sim.y.shape[1] != len(t):
+        raise InputError(f"forward simulation failed at t = {sim.t[-1]:.4g} s: {sim.message}")
+    n = problem.model.nq
+    # the simulator's equations at the collocated nodes against the collocated rates
+    adot = np.asarray(solution.x, float).reshape(len(t), lay.size)[:, lay.adot]
+    rates = np.column_stack([solution.v, solution.qdd, adot])
+    node_residual = max(float(np.max(np.abs(rhs(t[k], np.concatenate([solution.q[k], solution.v[k], act[k]]))
+                                              - rates[k]))) for k in range(len(t)))
+    Y = sim.y.T
+    dq = np.abs(Y[:, :n] - solution.q)
+    dv = np.abs(Y[:, n:2 * n] - solution.v)
+    da = np.abs(Y[:, 2 * n:] - act) if lay.nm else np.zeros((len(t), 0))
+    names = list(problem.model.coordinate_names)
+    return dict(
+        forward_simulation_error=float(dq.max()),
+        q_max_error_rad={c: float(dq[:, i].max()) for i, c in enumerate(names)},
+        q_rms_error_rad=float(np.sqrt(np.mean(dq ** 2))),
+        v_max_error_rad_s=float(dv.max()),
+        activation_max_error=float(da.max()) if da.size else 0.0,
+        error_at_end_rad=float(dq[-1].max()),
+        error_by_node_rad=dq.max(axis=1).tolist(),
+        node_rate_residual=node_residual,
+        integrator=f"scipy solve_ivp LSODA rtol {RTOL:g} atol {ATOL:g}, Baumgarte {BAUMGARTE:g}/s",
+        rhs_evaluations=int(sim.nfev), simulated_s=float(t[-1] - t[0]),
+        simulated=dict(q=Y[:, :n], v=Y[:, n:2 * n], activation=Y[:, 2 * n:]))
+
+
+def rebuild_problem(summary: dict, where):
+    """The Problem a result folder was solved for, from its summary.json (``problem`` name and
+    ``build_options``, written by the ready-made problems' summaries)."""
+    from .problems import registry
+
+    entry = registry.get(summary.get("problem", ""))
+    opts = summary.get("build_options")
+    if opts is None:
+        opts = {"nodes": summary["nodes"]}
+    try:
+        return entry.build(**opts)
+    except TypeError as e:
+        raise InputError(f"{where}/summary.json: build_options do not fit problem '{summary['problem']}' ({e})") from None
+
+
+def verify(result_dir) -> dict:
+    """Forward-simulate the result in ``result_dir`` and add ``forward_simulation_error`` and
+    ``forward_simulation`` (details) to its summary.json (atomically). Returns the report."""
+    from .solution import Solution
+
+    out = Path(result_dir)
+    sol = Solution.load(out)
+    summary = json.loads((out / "summary.json").read_text())
+    problem = rebuild_problem(summary, out)
+    if problem.nodes != sol.nodes:
+        raise InputError(f"{out}: {sol.nodes} nodes in the result, {problem.nodes} in the rebuilt problem")
+    report = forward_simulation(problem, sol)
+    details = {k: v for k, v in report.items() if k not in ("simulated", "forward_simulation_error")}
+    summary["forward_simulation_error"] = report["forward_simulation_error"]
+    summary["forward_simulation"] = details
+    atomic.write_json(out / "summary.json", summary)
+    return report

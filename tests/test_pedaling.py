@@ -1,0 +1,210 @@
+"""The pedaling problem (eq. 30): reference CSV, load, guess, a reduced solve (one cycle, dt = 0.04 s)
+with the benchmark's checks, and the forward-simulation check of `pinped verify`."""
+import functools
+import json
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from conftest import ROOT
+from fd import assert_matches_fd
+
+from pinped.errors import InputError
+from pinped.goals import fourier
+from pinped.model.kinematics import SymbolicKinematics
+from pinped.problems import pedaling
+from pinped.problems.loads import LoadedTranscription, add_load, transcribe
+from pinped.problems.pedaling_guess import kinematic_pedaling_guess
+from pinped.solvers.newton import NewtonOptions
+from pinped.transcription import Transcription
+
+REDUCED = dict(cycles=1, dt=0.04)
+
+
+@functools.lru_cache(maxsize=None)
+def reduced():
+    """(problem, solution) of the reduced problem, solved with the continuation (cached)."""
+    pytest.importorskip("cyipopt", reason="the continuation's second step needs IPOPT (the 'ipopt' extra)")
+    from pinped.problems.pedaling_continuation import solve_pedaling
+
+    p = pedaling.build(**REDUCED)
+    return p, solve_pedaling(p, options=NewtonOptions(verbose=False))
+
+
+def _csv(tmp_path, text):
+    f = tmp_path / "ref.csv"
+    f.write_text(text)
+    return f
+
+
+def _rows(n=20):
+    return "".join(f"{a},{-20 + 10 * np.sin(np.radians(a)):.4f}\n" for a in np.linspace(0, 342, n))
+
+
+@pytest.mark.parametrize("text, message", [
+    ("crank_angle_deg,foot\n" + _rows(), "missing column(s) pedal_angle_deg"),
+    ("crank_angle_deg,pedal_angle_deg\n" + _rows().replace("-20.0000", "nan", 1), "NaN or infinite value in data row 1"),
+    ("crank_angle_deg,pedal_angle_deg\n" + _rows(10) + "0,1\n" + _rows(10), "must increase strictly; data row 11 (0) follows 342"),
+    ("crank_angle_deg,pedal_angle_deg\n0,1\n10,2\n", "need at least 13"),
+    ("crank_angle_deg,pedal_angle_deg\n" + _rows() + "abc,1\n", "is not two numbers"),
+    ("crank_angle_deg,pedal_angle_deg\n" + _rows() + "360,1\n", "one revolution"),
+    ("", "empty reference"),
+])
+def test_reference_csv_errors_are_one_line(tmp_path, text, message):
+    f = _csv(tmp_path, text)
+    with pytest.raises(InputError) as e:
+        pedaling.read_reference(f)
+    assert message in str(e.value) and str(f) in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(InputError):
+        pedaling.build(**REDUCED, reference_csv=f)
+
+
+def test_missing_reference_file(tmp_path):
+    with pytest.raises(InputError, match="cannot read the reference pedal-angle CSV"):
+        pedaling.read_reference(tmp_path / "nope.csv")
+
+
+def test_shipped_reference_is_what_the_tool_builds_and_the_fit_follows_it():
+    """The default CSV is reproduced by tools/make_pedal_reference.py (ankle key points +13 deg at
+    90, -37 deg at 285 deg; loop closure for hip and knee), and the Fourier fit of the problem
+    follows it to 0.5 deg RMS."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    import make_pedal_reference as mk
+
+    th, beta = pedaling.read_reference()
+    assert np.degrees(th[[0, -1]]).tolist() == [0.0, 355.0]
+    np.testing.assert_allclose(mk.ankle_profile([90.0, 285.0]), [13.0, -37.0])
+    from pinped.model import load_model
+    from pinped.problems import model_path
+
+    fine = np.arange(0.0, 360.0, 1.0)
+    rebuilt = mk.pedal_profile(load_model(model_path("bicycle_rider.urdf")), fine)
+    np.testing.assert_allclose(rebuilt[::5], np.degrees(beta), atol=1e-4)
+    fit = fourier(pedaling.fit_reference(th, beta))
+    resid = np.degrees(np.array([float(fit(t)) for t in th]) - beta)
+    assert np.sqrt(np.mean(resid ** 2)) < 0.5
+
+
+def test_pedal_angle_is_the_foot_rotation():
+    """The tracked pedal angle hip + knee + ankle is the foot frame's absolute angle in the plane."""
+    p = pedaling.build(**REDUCED)
+    m = p.model
+    q = ca.SX.sym("q", m.nq)
+    kin = SymbolicKinematics(m, q)
+    rng = np.random.default_rng(3)
+    for side in ("r", "l"):
+        R = kin.rotation(f"foot_{side}")
+        f = ca.Function("f", [q], [ca.atan2(R[1, 0], R[0, 0])])
+        for _ in range(5):
+            qq = rng.uniform(-1, 1, m.nq)
+            s = sum(qq[m.coordinate_index(f"{j}_{side}")] for j in ("hip", "knee", "ankle"))
+            assert float(f(qq)) == pytest.approx(np.arctan2(np.sin(s), np.cos(s)), abs=1e-12)
+
+
+def _small(load="constant"):
+    return pedaling.build(nodes=3, cycles=1, load=load)
+
+
+def test_constant_load_enters_the_crank_residual_only():
+    p = _small()
+    loaded, plain = transcribe(p), Transcription(p)
+    assert isinstance(loaded, LoadedTranscription)
+    x = np.random.default_rng(0).uniform(-1, 1, loaded.n)
+    d = loaded.constraints(x) - plain.constraints(x)
+    rows = np.arange(3) * loaded.nc + p.model.coordinate_index("crank")
+    np.testing.assert_allclose(d[rows], 120 / (2 * np.pi), rtol=1e-14)  # residual += -tau_load
+    assert np.all(np.delete(d, rows) == 0)
+    np.testing.assert_array_equal(loaded.jacobian(x), plain.jacobian(x))
+
+
+def test_nonlinear_load_derivatives_match_fd():
+    """A load depending nonlinearly on q and v: Jacobian and Lagrangian Hessian of the loaded NLP
+    against central differences."""
+    p = _small(load="ergometer")
+    add_load(p, "ankle_r", lambda nd: -0.3 * nd.v("crank") ** 2 * ca.sin(nd.q("ankle_r")), name="test_load")
+    nlp = transcribe(p)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-0.5, 0.5, nlp.n)
+    lam = rng.uniform(-1, 1, nlp.m)
+    assert_matches_fd(nlp.jacobian_matrix(x).toarray(), nlp.constraints, x, what="loaded constraint Jacobian")
+    L = sp.coo_matrix((nlp.hessian(x, lam, 1.0), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
+    H = L + np.tril(L, -1).T
+    grad = lambda z: nlp.gradient(z) + nlp.jacobian_matrix(z).T @ lam  # noqa: E731
+    assert_matches_fd(H, grad, x, what="loaded Lagrangian Hessian")
+
+
+def test_kinematic_guess_is_consistent():
+    """Closures hold at every node, the feet follow the reference pedal angles, and the static
+    optimization balances the multibody equations with activations in [0.01, 1]; the pedal angles
+    follow the reference up to the Fourier fit of the ankle trajectories (0.1 deg)."""
+    p = pedaling.build(**REDUCED)
+    nlp = transcribe(p)
+    x0 = kinematic_pedaling_guess(p)
+    C = nlp.constraints(x0)[: nlp.m_nodes].reshape(p.nodes, nlp.nc)
+    n = p.model.nq
+    assert np.abs(C[:, n:n + 3 * p.model.n_closure]).max() < 1e-10
+    assert np.abs(C[:, :n]).max() < 1e-3  # N m
+    W = x0.reshape(p.nodes, -1)
+    lay = p.layout
+    assert W[:, lay.a].min() >= 0.01 - 1e-9 and W[:, lay.a].max() <= 1 + 1e-9
+    ref = fourier(p.pedaling.reference)
+    ix = p.model.coordinate_index
+    th = W[:, lay.q][:, ix("crank")]
+    beta_r = sum(W[:, lay.q][:, ix(f"{j}_r")] for j in ("hip", "knee", "ankle"))
+    np.testing.assert_allclose(beta_r, [float(ref(t)) for t in th], atol=2e-3)  # ankle Fourier fit, rad
+    np.testing.assert_allclose(th, p.pedaling.omega * p.times, rtol=1e-14)
+
+
+def test_reduced_solve_meets_the_targets():
+    """One cycle at dt = 0.04 s: converged, constraints to 1e-8, cadence and work on target, a
+    quadratic finish, and no odd-even oscillation of the excitations."""
+    p, sol = reduced()
+    assert sol.converged, sol.status
+    assert sol.max_constraint_violation <= 1e-8
+    e = sol.extra
+    assert e["cadence_rpm"] == pytest.approx(60.0, abs=0.5)
+    assert e["work_per_cycle_J"] == pytest.approx(120.0, abs=1.0)
+    order = e["convergence_order"]
+    assert order and order[-1] >= 1.5, order
+    steps = [r["step"] for r in e["continuation"]]
+    assert steps[:2] == ["kinematic guess", "linear"] and all(r["converged"] is not False for r in e["continuation"])
+    assert 0 < e["pedal_angle_rms_deg"] < 20 and 0 <= e["symmetry_error"] < 0.2
+    du = np.diff(sol.excitation, axis=0)
+    big = np.abs(du[:-1]) > 1e-3
+    flips = (np.sign(du[1:]) != np.sign(du[:-1])) & big & (np.abs(du[1:]) > 1e-3)
+    assert flips.sum() <= 0.5 * big.sum()
+
+
+def test_work_follows_from_the_load_and_the_crank_angle():
+    p, sol = reduced()
+    k = pedaling.last_cycle(p)
+    ic = sol.coordinate_names.index("crank")
+    assert sol.extra["work_per_cycle_J"] == pytest.approx(120 / (2 * np.pi) * (sol.q[k[-1], ic] - sol.q[k[0], ic]), rel=1e-12)
+
+
+def test_verify_on_a_solved_reduced_problem(tmp_path):
+    """pinped verify: the simulated equations give the collocated rates at every node, the
+    simulation starts on the collocated state and stays near it over the first step, and its figure
+    lands in summary.json. (Over the whole cycle at dt = 0.04 s the open-loop simulation drifts far:
+    docs/pedaling.md, "Forward simulation".)"""
+    from click.testing import CliRunner
+
+    from pinped.cli import _register, main
+    from pinped.verify import forward_simulation
+
+    p, sol = reduced()
+    rep = forward_simulation(p, sol)
+    sim = rep["simulated"]
+    assert rep["node_rate_residual"] < 1e-8  # same equations as the collocation at every node
+    np.testing.assert_allclose(sim["q"][0], sol.q[0], atol=1e-12)
+    assert rep["error_by_node_rad"][1] < 0.05  # after one 0.04 s step
+    assert rep["forward_simulation_error"] == pytest.approx(np.abs(sim["q"] - sol.q).max())
+    sol.save(tmp_path)
+    _register()
+    res = CliRunner().invoke(main, ["verify", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["forward_simulation_error"] == pytest.approx(rep["forward_simulation_error"], rel=1e-6)
+    assert s["cadence_rpm"] == pytest.approx(sol.extra["cadence_rpm"])
