@@ -224,13 +224,28 @@ def summarize(problem, solution) -> dict:
         if st.periodic:
             tl = np.mod(tl - T[0], T[-1] - T[0]) + T[0]
         diffs.append(act[k, mus.index(m)] - np.interp(tl, T, left))
-    return dict(cadence_rpm=float(cadence), work_per_cycle_J=work,
+    out = dict(cadence_rpm=float(cadence), work_per_cycle_J=work,
                 pedal_angle_rms_deg=float(np.degrees(np.sqrt(np.mean(np.concatenate(err) ** 2)))),
                 symmetry_error=float(np.sqrt(np.mean(np.square(diffs)))),
                 crank_load=dict(model=st.load, **({"torque_N_m": st.load_torque} if st.load == "constant"
                                                   else {"k_N_m_s": st.load_torque})),
                 build_options=dict(st.options), continuation=list(st.continuation),
                 continuation_time_s=float(sum(r["wall_time_s"] for r in st.continuation)))
+    out.update(_check_loaded(problem, solution))
+    return out
+
+
+def _check_loaded(problem, solution) -> dict:
+    """A solution of the NLP without the crank load (a transcription that ignores
+    ``problem.loads``) is no solution of this problem: then report it as not converged."""
+    from .loads import transcribe
+
+    viol = transcribe(problem).max_violation(np.asarray(solution.x, float))
+    if viol <= 1e-6 or not solution.converged:
+        return {}
+    return dict(converged=False, status=f"the solution violates the loaded problem's constraints by {viol:.2e} "
+                "(solved without the crank load: pinped.problems.loads.transcribe must build the NLP)",
+                max_constraint_violation=float(viol))
 
 
 def entry():
