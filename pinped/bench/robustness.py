@@ -15,7 +15,8 @@ Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straig
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
 s = 0.01, 0.1, 1, xi ~ N(0, 1) from one fixed seed (the same direction at the three sizes), scale_j
 the largest |value| of node variable j over the reference trajectory (at least 1e-3), then clipped
-to the bounds), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
+to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every guess, and a guess
+it cannot repair is a failed run of every solver, status "initial guess rejected"), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
 nodes, interpolated in time). Multipliers start at 0 in every run.
 
 Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
@@ -58,7 +59,7 @@ import click
 import numpy as np
 
 from ..commands.bench import bench
-from ..errors import InputError
+from ..errors import InputError, ProblemError
 from ..io import atomic
 
 #: wall-time cap per run (s): full suite, --quick
@@ -198,8 +199,22 @@ def run(problem, nlp, x0, solver, cap_s):
             return time.perf_counter() - t0 > cap_s
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # overflow in trial points the line search rejects
-        return solve(problem, solver="ipopt" if solver == "ipopt" else "newton", initial_guess=x0,
-                     options=opts, should_stop=stop, nlp=nlp)
+        try:
+            return solve(problem, solver="ipopt" if solver == "ipopt" else "newton", initial_guess=x0,
+                         options=opts, should_stop=stop, nlp=nlp)
+        except ProblemError as e:  # solve() cannot repair the guess's loop closures: a failed run
+            return _rejected(problem, nlp, x0, solver, str(e))
+
+
+def _rejected(problem, nlp, x0, solver, why):
+    """A Solution for a run whose initial guess solve() rejected (zero iterations, not converged)."""
+    from ..api import package
+    from ..solvers.newton import SolverResult
+
+    p = len(nlp.bound_rows()[0])
+    res = SolverResult(np.asarray(x0, float), np.zeros(nlp.m), np.zeros(p), False,
+                       f"initial guess rejected: {why}", 0, [])
+    return package(problem, nlp, res, solver, 0.0)
 
 
 def final_residual(nlp, sol):
