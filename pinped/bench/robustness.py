@@ -15,8 +15,8 @@ Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straig
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
 s = 0.01, 0.1, 1, xi ~ N(0, 1) from one fixed seed (the same direction at the three sizes), scale_j
 the largest |value| of node variable j over the reference trajectory (at least 1e-3), then clipped
-to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every guess, and a guess
-it cannot repair is a failed run of every solver, status "initial guess rejected"), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
+to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every guess; a guess it
+cannot repair (legs out of reach) goes to the solvers unrepaired, and the status says so), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
 nodes, interpolated in time). Multipliers start at 0 in every run.
 
 Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
@@ -202,19 +202,26 @@ def run(problem, nlp, x0, solver, cap_s):
         try:
             return solve(problem, solver="ipopt" if solver == "ipopt" else "newton", initial_guess=x0,
                          options=opts, should_stop=stop, nlp=nlp)
-        except ProblemError as e:  # solve() cannot repair the guess's loop closures: a failed run
-            return _rejected(problem, nlp, x0, solver, str(e))
+        except ProblemError as e:  # solve() cannot repair the guess's loop closures: run it as it is
+            return _unrepaired(problem, nlp, x0, solver, opts, stop, str(e))
 
 
-def _rejected(problem, nlp, x0, solver, why):
-    """A Solution for a run whose initial guess solve() rejected (zero iterations, not converged)."""
+def _unrepaired(problem, nlp, x0, solver, opts, stop, why):
+    """The run of a guess whose loop closures :func:`pinped.api.solve` cannot repair: the solver
+    gets x0 unchanged (what both solvers accept); the status says so."""
     from ..api import package
-    from ..solvers.newton import SolverResult
 
-    p = len(nlp.bound_rows()[0])
-    res = SolverResult(np.asarray(x0, float), np.zeros(nlp.m), np.zeros(p), False,
-                       f"initial guess rejected: {why}", 0, [])
-    return package(problem, nlp, res, solver, 0.0)
+    t0 = time.perf_counter()
+    if solver == "ipopt":
+        from ..solvers.ipopt import solve_ipopt
+
+        res = solve_ipopt(nlp, x0, opts, None, stop)
+    else:
+        from ..solvers.newton import solve_newton
+
+        res = solve_newton(nlp, x0, options=opts, should_stop=stop)
+    res.status = f"{res.status} [guess not repaired: {why}]"
+    return package(problem, nlp, res, solver, time.perf_counter() - t0)
 
 
 def final_residual(nlp, sol):
