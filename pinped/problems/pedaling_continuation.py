@@ -1,34 +1,39 @@
 """Continuation for the pedaling problem: how a solution is reached from the kinematic guess.
 
-Measured (docs/pedaling.md, "Continuation"): from the kinematic guess the generalized Newton method
-does not converge on the pedaling problem (one cycle, dt = 0.04 s: 60 iterations, |E| stalls at
-1e-2), and the stall sits on the activation dynamics. Eq. 27's two branches differ by
-c1 = 1/tau_rise - 1/tau_fall (50 1/s for 15/60 ms); pinped blends them over |u - a| < 0.01
-(``pinped.muscles.dynamics.ACTIVATION_BLEND``), which makes adot's second derivatives ~ c1 u / 0.01.
-Newton stalls where an excitation sits within that blend of its activation (measured: |u - a| =
-0.008 at the stalled rows), even for c1 = 3.3 1/s. With c1 = 0 (tau_rise = tau_fall) the
-activation dynamics are linear and the same solve converges in 8 full Newton steps (26 and 201 nodes).
+Measured (docs/pedaling.md, "Initial guess and continuation"): from the kinematic guess the
+generalized Newton method does not converge on the pedaling problem, and its stalls sit on the
+activation dynamics. Eq. 27's two branches differ by c1 = 1/tau_rise - 1/tau_fall (50 1/s for
+15/60 ms); pinped blends them over |u - a| < 0.01 (``pinped.muscles.dynamics.ACTIVATION_BLEND``),
+so adot's second derivatives reach ~c1 u / 0.01 and Newton stalls where an excitation sits within
+that blend of its activation. With c1 = 0 (tau_rise = tau_fall) the activation dynamics are linear
+and Newton converges from the guess in 8 full steps (26, 51 and 201 nodes).
 
-Steps (each warm-starts the next; :func:`continuation` records them):
+Steps (each warm-starts the next; the time grids are the target's with the number of intervals
+halved while it stays even and the time step stays <= ``COARSEST_DT``: 51, 101, 201 nodes at the
+defaults):
 
-1. ``linear``: the problem with every muscle's tau_rise set to its tau_fall (linear activation
-   dynamics), Newton from the kinematic guess;
-2. ``ipopt``: the problem itself, IPOPT (the ``ipopt`` extra) from step 1 (measured at 26 nodes: 63
-   iterations, against 221 from the kinematic guess), when IPOPT is installed;
-   otherwise ``newton-c1``: Newton along c1 = s (1/tau_rise - 1/tau_fall), s from 0 to 1 with
-   adaptive steps (measured at 26 nodes: stalls near s = 0.44, so it ends unconverged);
-3. the final solve, by the generalized Newton method from step 2's solution (``solve_pedaling``,
-   or the CLI's ``pinped solve pedaling``): its terminal convergence is the one reported.
+1. ``kinematic guess`` on the coarsest grid (:mod:`pinped.problems.pedaling_guess`);
+2. ``linear``: the problem on that grid with every tau_rise set to its tau_fall, generalized Newton;
+3. ``ipopt N``: the problem itself on each grid, coarse to fine, by IPOPT (the ``ipopt`` extra),
+   warm-started by interpolation in time. Measured: Newton from the 101-node solution interpolated
+   to 201 nodes does not converge (25 iterations), IPOPT does;
+4. the final solve by the generalized Newton method from step 3 (with its multipliers); its
+   iterations and terminal convergence order are the ones reported.
+
+Without IPOPT, step 3 is skipped and the final Newton solve starts from step 2 (measured: it does
+not converge; the status says so).
 """
 from __future__ import annotations
 
 import dataclasses
 import time
 
-#: IPOPT options of step 2: start near the warm start (small barrier and bound push)
+#: IPOPT options of step 3: start near the warm start (small barrier and bound push)
 IPOPT_OPTIONS = dict(mu_init=1e-4, bound_push=1e-6, bound_frac=1e-6, max_iter=1000, print_level=0)
-#: Newton iteration cap of the continuation steps
+#: Newton iteration cap of step 2
 STEP_ITERATIONS = 30
+#: coarsest time step of the grid sequence (s)
+COARSEST_DT = 0.04
 
 
 def activation_model(model, s):
@@ -41,7 +46,15 @@ def activation_model(model, s):
     return dataclasses.replace(model, muscles=tuple(muscles))
 
 
-def _ipopt_available():
+def grids(nodes, duration):
+    """Node counts of the continuation, coarse to fine, ending with ``nodes``."""
+    out = [nodes]
+    while (out[0] - 1) % 2 == 0 and 2 * duration / (out[0] - 1) <= COARSEST_DT + 1e-12 and out[0] > 3:
+        out.insert(0, (out[0] - 1) // 2 + 1)
+    return out
+
+
+def ipopt_available():
     try:
         import cyipopt  # noqa: F401
     except ImportError:
@@ -50,9 +63,9 @@ def _ipopt_available():
 
 
 def continuation(problem, log=None, use_ipopt=None):
-    """Run steps 1-2 for ``problem`` (built by :func:`pinped.problems.pedaling.build`) and return
+    """Run steps 1-3 for ``problem`` (built by :func:`pinped.problems.pedaling.build`) and return
     the warm start of the final solve (a Solution). The steps are recorded in
-    ``problem.pedaling.continuation`` (name, solver, nodes, converged, iterations, wall time)."""
+    ``problem.pedaling.continuation`` (step, solver, nodes, converged, iterations, wall time, status)."""
     from ..api import solve
     from ..solvers.newton import NewtonOptions
     from .loads import transcribe
@@ -62,44 +75,44 @@ def continuation(problem, log=None, use_ipopt=None):
     st = problem.pedaling
     st.continuation = []
     say = log or (lambda msg: None)
-    newton = NewtonOptions(max_iter=STEP_ITERATIONS, verbose=False)
+    use_ipopt = ipopt_available() if use_ipopt is None else use_ipopt
+    levels = grids(problem.nodes, problem.duration) if use_ipopt else [problem.nodes]
 
-    def step(name, p, solver, guess, options):
-        t0 = time.perf_counter()
-        sol = solve(p, solver=solver, initial_guess=guess, options=options, nlp=transcribe(p))
-        rec = dict(step=name, solver=solver, nodes=p.nodes, converged=bool(sol.converged),
-                   iterations=int(sol.iterations), wall_time_s=time.perf_counter() - t0, status=sol.status)
+    def record(name, solver, nodes, t0, sol=None):
+        rec = dict(step=name, solver=solver, nodes=nodes, converged=None if sol is None else bool(sol.converged),
+                   iterations=0 if sol is None else int(sol.iterations), wall_time_s=time.perf_counter() - t0,
+                   status="built" if sol is None else sol.status)
         st.continuation.append(rec)
-        say(f"continuation {name}: {'converged' if sol.converged else 'NOT converged'} after "
-            f"{sol.iterations} {solver} iterations, {rec['wall_time_s']:.1f} s")
-        return sol
+        say(f"continuation {name} ({nodes} nodes): " + ("built" if sol is None else
+            f"{'converged' if sol.converged else 'NOT converged'} after {sol.iterations} {solver} iterations")
+            + f", {rec['wall_time_s']:.1f} s")
+
+    def on(nodes, model=None):
+        if nodes == problem.nodes and model is None:
+            return problem
+        return build(**{**st.options, "nodes": nodes}, model=model or problem.model)
 
     t0 = time.perf_counter()
-    x0 = kinematic_pedaling_guess(problem)
-    st.continuation.append(dict(step="kinematic guess", solver=None, nodes=problem.nodes, converged=None,
-                                iterations=0, wall_time_s=time.perf_counter() - t0, status="built"))
-    linear = build(**st.options, model=activation_model(problem.model, 0.0))
-    sol = step("linear", linear, "newton", x0, newton)
-    if use_ipopt is None:
-        use_ipopt = _ipopt_available()
-    if use_ipopt:
-        return step("ipopt", problem, "ipopt", sol, dict(IPOPT_OPTIONS))
-    s, ds = 0.0, 0.25
-    while s < 1.0 and ds >= 1.0 / 256:
-        s1 = min(1.0, s + ds)
-        new = step(f"newton-c1 s={s1:.4g}", build(**st.options, model=activation_model(problem.model, s1)),
-                   "newton", sol, newton)
-        if new.converged:
-            sol, s = new, s1
-            ds *= 1.5 if new.iterations <= 6 else 1.0
-        else:
-            ds /= 2
+    linear = on(levels[0], model=activation_model(problem.model, 0.0))
+    x0 = kinematic_pedaling_guess(linear)
+    record("kinematic guess", None, levels[0], t0)
+    t0 = time.perf_counter()
+    sol = solve(linear, initial_guess=x0, options=NewtonOptions(max_iter=STEP_ITERATIONS, verbose=False),
+                nlp=transcribe(linear))
+    record("linear", "newton", levels[0], t0, sol)
+    if not use_ipopt:
+        return sol
+    for nodes in levels:
+        t0 = time.perf_counter()
+        p = on(nodes)
+        sol = solve(p, solver="ipopt", initial_guess=sol, options=dict(IPOPT_OPTIONS), nlp=transcribe(p))
+        record(f"ipopt {nodes}", "ipopt", nodes, t0, sol)
     return sol
 
 
 def solve_pedaling(problem, options=None, callback=None, log=None, use_ipopt=None):
     """Continuation (:func:`continuation`) then the final generalized-Newton solve of ``problem``;
-    returns the Solution with the pedaling summary fields in ``extra``."""
+    returns the Solution with the pedaling summary fields in ``extra`` and ``total_wall_time_s``."""
     from ..api import solve
     from .loads import transcribe
     from .pedaling import summarize
