@@ -65,8 +65,7 @@ def main():
         symmetry_error=e["symmetry_error"], final_newton_iterations=sol.iterations,
         convergence_order=e["convergence_order"], final_solve_s=sol.wall_time_s,
         continuation=[{k: r[k] for k in ("step", "solver", "converged", "iterations", "wall_time_s")} for r in steps],
-        setup_s=times["build_s"] + times["transcription_s"] + guess_s, wall_s=times["wall_s"],
-        cpu_s=times["cpu_s"], peak_memory_MB=peak_mb, **times)
+        setup_s=times["build_s"] + times["transcription_s"] + guess_s, peak_memory_MB=peak_mb, **times)
     if args.out:
         sol.save(args.out)
         from pinped.verify import verify
