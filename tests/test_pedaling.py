@@ -208,3 +208,21 @@ def test_verify_on_a_solved_reduced_problem(tmp_path):
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["forward_simulation_error"] == pytest.approx(rep["forward_simulation_error"], rel=1e-6)
     assert s["cadence_rpm"] == pytest.approx(sol.extra["cadence_rpm"])
+
+
+def test_tiled_cycle_is_continuous_and_advances_the_crank():
+    """The multi-cycle warm start repeats a periodic cycle: node values of cycle 2 are those of
+    cycle 1, the crank angle one revolution further, and a periodic cycle stays periodic."""
+    import types
+
+    from pinped.problems.pedaling_continuation import grids, tile_cycles
+
+    P = pedaling.build(nodes=9, cycles=2)
+    lay = P.layout
+    W = np.random.default_rng(2).uniform(-1, 1, (5, lay.size))
+    W[:, lay.index("q:crank")] = np.linspace(0, 2 * np.pi, 5)
+    X = tile_cycles(types.SimpleNamespace(x=W.ravel(), nodes=5), P).reshape(9, lay.size)
+    np.testing.assert_allclose(X[:, lay.index("q:crank")], np.linspace(0, 4 * np.pi, 9), atol=1e-15)
+    other = [j for j in range(lay.size) if j != lay.index("q:crank")]
+    np.testing.assert_array_equal(X[5:, other], W[1:, other])
+    assert grids(201, 2.0) == [51, 101, 201] and grids(101, 1.0) == [26, 51, 101] and grids(26, 1.0) == [26]

@@ -9,24 +9,29 @@ that blend of its activation. With c1 = 0 (tau_rise = tau_fall) the activation d
 and Newton converges from the guess in 8 full steps (26, 51 and 201 nodes).
 
 Steps (each warm-starts the next; the time grids are the target's with the number of intervals
-halved while it stays even and the time step stays <= ``COARSEST_DT``: 51, 101, 201 nodes at the
-defaults):
+halved while it stays even and the time step stays <= ``COARSEST_DT``):
 
 1. ``kinematic guess`` on the coarsest grid (:mod:`pinped.problems.pedaling_guess`);
 2. ``linear``: the problem on that grid with every tau_rise set to its tau_fall, generalized Newton;
-3. ``ipopt N``: the problem itself on each grid, coarse to fine, by IPOPT (the ``ipopt`` extra),
+3. ``ipopt``: the problem itself on each grid, coarse to fine, by IPOPT (the ``ipopt`` extra),
    warm-started by interpolation in time. Measured: Newton from the 101-node solution interpolated
-   to 201 nodes does not converge (25 iterations), IPOPT does;
+   to 201 nodes does not converge (25 iterations), IPOPT does. For several cycles (not
+   ``periodic``) steps 1-3 solve the one-cycle periodic problem instead (half the nodes), and
+   ``cycles tiled, ipopt`` solves the problem from that cycle repeated (:func:`tile_cycles`;
+   measured at the defaults: 46 IPOPT iterations at 201 nodes from the tiled cycle, 102 from the
+   two-cycle 101-node solution; Newton from the tiled cycle does not converge in 25);
 4. the final solve by the generalized Newton method from step 3 (with its multipliers); its
    iterations and terminal convergence order are the ones reported.
 
-Without IPOPT, step 3 is skipped and the final Newton solve starts from step 2 (measured: it does
+Without IPOPT, steps 3 are skipped and the final Newton solve starts from step 2 (measured: it does
 not converge; the status says so).
 """
 from __future__ import annotations
 
 import dataclasses
 import time
+
+import numpy as np
 
 #: IPOPT options of step 3: start near the warm start (small barrier and bound push)
 IPOPT_OPTIONS = dict(mu_init=1e-4, bound_push=1e-6, bound_frac=1e-6, max_iter=1000, print_level=0)
@@ -62,6 +67,19 @@ def ipopt_available():
     return True
 
 
+def tile_cycles(solution, problem):
+    """Node-major x0 for the multi-cycle ``problem`` from a one-cycle periodic ``solution`` on the
+    grid of one of its cycles: the cycle repeated, the crank angle advanced by 2 pi each time."""
+    lay, cycles = problem.layout, problem.pedaling.cycles
+    W = np.asarray(solution.x, float).reshape(solution.nodes, lay.size)
+    n = solution.nodes - 1  # intervals per cycle
+    X = np.vstack([W] + [W[1:]] * (cycles - 1))
+    ic = lay.index("q:crank")
+    for c in range(1, cycles):
+        X[c * n + 1:(c + 1) * n + 1, ic] += 2 * np.pi * c
+    return X.ravel()
+
+
 def continuation(problem, log=None, use_ipopt=None):
     """Run steps 1-3 for ``problem`` (built by :func:`pinped.problems.pedaling.build`) and return
     the warm start of the final solve (a Solution). The steps are recorded in
@@ -76,7 +94,11 @@ def continuation(problem, log=None, use_ipopt=None):
     st.continuation = []
     say = log or (lambda msg: None)
     use_ipopt = ipopt_available() if use_ipopt is None else use_ipopt
-    levels = grids(problem.nodes, problem.duration) if use_ipopt else [problem.nodes]
+    per_cycle = (problem.nodes - 1) / st.cycles
+    tile = use_ipopt and st.cycles > 1 and not st.periodic and float(per_cycle).is_integer()
+    opts = {**st.options, "periodic": True, "cycles": 1} if tile else dict(st.options)
+    target = int(per_cycle) + 1 if tile else problem.nodes
+    levels = grids(target, st.cycle if tile else problem.duration) if use_ipopt else [target]
 
     def record(name, solver, nodes, t0, sol=None):
         rec = dict(step=name, solver=solver, nodes=nodes, converged=None if sol is None else bool(sol.converged),
@@ -88,25 +110,31 @@ def continuation(problem, log=None, use_ipopt=None):
             + f", {rec['wall_time_s']:.1f} s")
 
     def on(nodes, model=None):
-        if nodes == problem.nodes and model is None:
+        if not tile and nodes == problem.nodes and model is None:
             return problem
-        return build(**{**st.options, "nodes": nodes}, model=model or problem.model)
+        return build(**{**opts, "nodes": nodes}, model=model or problem.model)
 
+    kind = "periodic cycle, " if tile else ""
     t0 = time.perf_counter()
     linear = on(levels[0], model=activation_model(problem.model, 0.0))
     x0 = kinematic_pedaling_guess(linear)
-    record("kinematic guess", None, levels[0], t0)
+    record(f"{kind}kinematic guess", None, levels[0], t0)
     t0 = time.perf_counter()
     sol = solve(linear, initial_guess=x0, options=NewtonOptions(max_iter=STEP_ITERATIONS, verbose=False),
                 nlp=transcribe(linear))
-    record("linear", "newton", levels[0], t0, sol)
+    record(f"{kind}linear", "newton", levels[0], t0, sol)
     if not use_ipopt:
         return sol
     for nodes in levels:
         t0 = time.perf_counter()
         p = on(nodes)
         sol = solve(p, solver="ipopt", initial_guess=sol, options=dict(IPOPT_OPTIONS), nlp=transcribe(p))
-        record(f"ipopt {nodes}", "ipopt", nodes, t0, sol)
+        record(f"{kind}ipopt", "ipopt", nodes, t0, sol)
+    if tile:
+        t0 = time.perf_counter()
+        sol = solve(problem, solver="ipopt", initial_guess=tile_cycles(sol, problem), options=dict(IPOPT_OPTIONS),
+                    nlp=transcribe(problem))
+        record(f"{st.cycles} cycles tiled, ipopt", "ipopt", problem.nodes, t0, sol)
     return sol
 
 
