@@ -44,14 +44,6 @@ WORK_PER_CYCLE = 120.0  # J
 W_SPEED = 1.0
 W_PEDAL = 10.0
 W_EFFORT = 1.0
-#: The initial activations would be free, and the optimizer then starts from unphysiological ones
-#: (measured at 26 nodes: |a| up to 2000). Bounds 0 <= a <= 1 are degenerate for the generalized
-#: Newton method: when a and u are both in the active set at two successive nodes, the bound rows,
-#: the activation dynamics and the activation defect are linearly dependent and the Newton matrix is
-#: singular (measured at the second iteration). Periodic activations, a(T) = a(0), avoid both: with
-#: u in [0, 1] the activation dynamics pull a into [0, 1] within ~60 ms, so a(T), hence a(0), is
-#: physiological; the motion itself is free at t = 0 (the first cycle absorbs the start).
-ACTIVATION_PERIODICITY = True
 #: Fourier harmonics of the fitted reference pedal angle
 HARMONICS = 6
 SIDES = ("r", "l")
@@ -165,8 +157,13 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
         add_load(p, "crank", lambda nd: -torque * nd.v("crank"), name="crank_load")
     p.initial("q:crank", 0.0)
     p.initial("v:crank", omega)
-    # activations periodic over the window (see ACTIVATION_PERIODICITY); with periodic=True the
-    # motion too, the crank advancing one revolution
+    # Activations periodic over the window. Free initial activations are exploited (measured at 26
+    # nodes: |a| up to 2000); bounds 0 <= a <= 1 are degenerate for the generalized Newton method
+    # (a and u active at two successive nodes: bound rows, activation dynamics and defect linearly
+    # dependent, singular Newton matrix at the second iteration). With u in [0, 1] the activation
+    # dynamics pull a into [0, 1] within ~60 ms, so a(T) = a(0) keeps a(0) physiological; the motion
+    # is free at t = 0 (the first cycle absorbs the start). periodic=True: the motion too, the crank
+    # advancing one revolution.
     acts = [f"a:{mu}" for mu in p.muscle_names]
     if periodic:
         ind = [m.coordinate_names[i] for i in m.independent]
