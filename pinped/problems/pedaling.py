@@ -4,7 +4,9 @@ Model ``models/bicycle_rider.urdf`` (docs/models.md): crank and two legs, feet p
 states q, v (7 coordinates) and the 18 activations, controls the 18 excitations (0 <= u <= 1, set by
 ``use_muscles``). ``cycles`` crank cycles at ``cadence_rpm`` (default 2 cycles at 60 rpm = 2 s) on a
 grid of time step ``dt`` (default 0.01 s: 201 nodes), or one cycle with periodicity
-(``periodic=True``). Initial crank angle 0 (right pedal at top dead centre) and speed fixed.
+(``periodic=True``). Initial crank angle 0 (right pedal at top dead centre) and speed fixed, activations
+periodic over the window (see ``build``). The registry entry's initial guess runs the continuation of
+:mod:`pinped.problems.pedaling_continuation`.
 
 Crank load (not a control; :mod:`pinped.problems.loads`): ``load="constant"`` (default), a resistive
 torque -W/(2 pi) = -19.1 N m for W = 120 J per cycle, or ``load="ergometer"``, -k omega with
