@@ -9,7 +9,9 @@ Problems (:data:`CASES`; node counts of the full run, ``--quick`` in brackets):
 - ``pendulum-swingup``: ``examples/double_pendulum_swingup.py`` (plain URDF), 51 [21];
 - ``reaching``: ``examples/reaching_two_link_arm.py`` (joint and torque bounds), 51 [21];
 - ``simple-pedaling``: :func:`pinped.problems.simple_pedaling.simple_pedaling`, 51 [21];
-- ``muscle-pedaling``: :func:`muscle_pedaling`, one crank cycle with 18 muscles, 21 [11].
+- ``muscle-pedaling``: :func:`muscle_pedaling`, one crank cycle with 18 muscles, 21 [11];
+- ``pedaling``: :func:`pinped.problems.pedaling.build` with ``periodic=True`` (one crank cycle, eq. 30
+  cost, crank load), default guess ``kinematic_pedaling_guess``, 21 [11].
 
 Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straight_line_guess`),
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
@@ -146,6 +148,18 @@ def constant_cadence_guess(problem):
     return kinematic_guess(problem, q)
 
 
+def _pedaling(nodes):
+    from ..problems.pedaling import build
+
+    return build(nodes=nodes, periodic=True)
+
+
+def _pedaling_guess(problem):
+    from ..problems.pedaling_guess import kinematic_pedaling_guess
+
+    return kinematic_pedaling_guess(problem)
+
+
 def _simple_pedaling(nodes):
     from ..problems.simple_pedaling import simple_pedaling
 
@@ -177,6 +191,7 @@ CASES = {c.name: c for c in (
     Case("reaching", lambda n: _example("reaching_two_link_arm").build(n), 51, 21),
     Case("simple-pedaling", _simple_pedaling, 51, 21, _simple_guess),
     Case("muscle-pedaling", muscle_pedaling, 21, 11, constant_cadence_guess),
+    Case("pedaling", _pedaling, 21, 11, _pedaling_guess),
 )}
 
 
@@ -310,10 +325,10 @@ def reference_solve(case, nodes, cap_s, echo=None, solvers=("pinped", "ipopt")):
     """Solve ``case`` at ``nodes`` from its default guess with ``solvers``. Returns (problem, nlp,
     x_default, best (row, Solution) or None, the (row, Solution) pairs of all runs)."""
     from ..guess import straight_line_guess
-    from ..transcription import Transcription
+    from ..problems.loads import transcribe
 
     problem = case.build(nodes)
-    nlp = Transcription(problem)
+    nlp = transcribe(problem)  # the NLP solve() builds: loads (the pedaling crank load) included
     x0 = (case.guess or straight_line_guess)(problem)
     pairs = []
     for solver in solvers:
