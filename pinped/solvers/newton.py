@@ -237,10 +237,11 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     n = S.n
     I = sp.identity(n, format="csc")
 
-    def done(converged, status, k, ev=None):
+    def done(converged, status, k, ev=None, inertia=None):
+        """``inertia``: (negative count, smallest eigenvalue) already computed at this point."""
         x, lz, lu = S.split(X)
         if converged and ev is not None and o.check_inertia:
-            neg, _, wmin = reduced_hessian_inertia(S, ev, S.primal_block(ev))
+            neg, wmin = inertia or reduced_hessian_inertia(S, ev, S.primal_block(ev))[::2]
             info["reduced_hessian_negative"] = neg
             info["reduced_hessian_min_eig"] = wmin
         return SolverResult(x.copy(), lz.copy(), lu.copy(), converged, status, k, history,
@@ -266,6 +267,7 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         if not np.isfinite(phi):
             return done(False, f"non-finite values at iteration {k}", k)
         if e_inf <= o.tol:
+            inertia = None
             if o.globalization == "al" and o.check_inertia and k < o.max_iter:
                 neg, M, wmin = reduced_hessian_inertia(S, ev, S.primal_block(ev))
                 if neg and escapes < o.max_escapes:  # a saddle point: leave it along negative curvature
@@ -278,7 +280,9 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
                 if neg:
                     return done(False, f"saddle point at iteration {k}: the reduced Hessian has {neg} negative "
                                        f"eigenvalue(s) (smallest {wmin:.3e}) after {escapes} escape(s)", k)
-            return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k, ev)
+                inertia = (neg, wmin)
+            return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k, ev,
+                        inertia)
         if k == o.max_iter:
             return done(False, f"maximum iterations ({o.max_iter}) reached with |E|_inf = {e_inf:.2e}", k)
         if should_stop and should_stop():
