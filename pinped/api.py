@@ -8,7 +8,7 @@ import numpy as np
 from .errors import ProblemError, SolverError
 from .guess import repair_closures, straight_line_guess
 from .solution import Solution
-from .problems.loads import transcribe  # interim: Transcription plus non-control loads
+from .transcription import Transcription
 
 
 def _initial_x(problem, nlp, initial_guess):
@@ -34,7 +34,7 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     interpolated in time when the node count differs) or a node-major array x0.
     """
     t0 = time.perf_counter()
-    nlp = nlp or transcribe(problem)
+    nlp = nlp or Transcription(problem)
     t_setup = time.perf_counter() - t0
     x0, closure_residual = repair_closures(problem, _initial_x(problem, nlp, initial_guess))
     lam0 = lamb0 = None

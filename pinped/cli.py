@@ -87,13 +87,13 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
     from .api import solve
     from .problems import registry
     from .solution import Solution
-    from .problems.loads import transcribe
+    from .transcription import Transcription
     from .warmstart import read_checkpoint
 
     entry = registry.get(name)
     problem = entry.build(**{k: v for k, v in build_opts.items() if v is not None})
     _writable_folder(out)
-    nlp = transcribe(problem)
+    nlp = Transcription(problem)
     guess = read_checkpoint(warm_start) if warm_start else entry.guess(problem)
     opts = newton
     if solver == "newton":

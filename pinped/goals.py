@@ -3,7 +3,8 @@
 Each goal gives an *integrand* L(node) (integrated over time by the problem's quadrature) and/or a
 *final* term phi(last node). ``node`` is a :class:`NodeSymbols`: ``node.q("crank")``,
 ``node.v(...)``, ``node.qdd(...)``, ``node.u("tau_crank")``, ``node.a("vasti_r")`` (activation),
-``node.t`` (time, s) return CasADi SX scalars, so any goal has exact first and second derivatives.
+``node.t`` (time, s) return CasADi SX scalars and ``node.point("hand")`` the world position (3,) of a
+point fixed in a link, so any goal has exact first and second derivatives.
 """
 from __future__ import annotations
 
@@ -11,13 +12,17 @@ import casadi as ca
 import numpy as np
 
 from .errors import ProblemError
+from .model.kinematics import SymbolicKinematics
 
 
 class NodeSymbols:
-    """Named access to the symbols of one node (built by the transcription)."""
+    """Named access to the symbols of one node (built by the transcription). ``kinematics``: the
+    :class:`~pinped.model.kinematics.SymbolicKinematics` of ``w[layout.q]`` if already built (else
+    built on the first :meth:`point`)."""
 
-    def __init__(self, layout, w: ca.SX, t: ca.SX):
+    def __init__(self, layout, w: ca.SX, t: ca.SX, kinematics=None):
         self._layout = layout
+        self._kin = kinematics
         self.w = w
         self.t = t
 
@@ -29,6 +34,12 @@ class NodeSymbols:
     def qdd(self, coordinate): return self.var(f"qdd:{coordinate}")
     def u(self, control): return self.var(f"u:{control}")
     def a(self, muscle): return self.var(f"a:{muscle}")
+
+    def point(self, link: str, offset=(0.0, 0.0, 0.0)) -> ca.SX:
+        """World position (3,) SX, m, of the point at ``offset`` (m) in ``link``'s frame."""
+        if self._kin is None:
+            self._kin = SymbolicKinematics(self._layout.model, self.w[self._layout.q])
+        return self._kin.point(link, offset)
 
     @property
     def controls(self) -> ca.SX:

@@ -8,15 +8,21 @@ Variables of one node, by name (see :class:`NodeLayout`):
 ``q:<coord>`` (rad or m), ``v:<coord>`` (rad/s), ``qdd:<coord>`` (rad/s^2), ``f:<loop>.<axis>``
 (loop-closure force on ``to_link``, N, world axes), ``a:<muscle>`` activation and ``adot:<muscle>``
 its rate (1/s), ``u:<control>`` controls (torques in N m, excitations in [0, 1]).
+
+Loads (:meth:`Problem.add_load`) are generalized forces that are not controls (a crank brake, a
+spring, a constant external force): CasADi expressions of one node's q, v, qdd and t, added to the
+multibody residual ``RNEA - B u - Jphi^T f - tau_muscles - g_loads = 0`` by the transcription.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
+import casadi as ca
 import numpy as np
 
-from .errors import ProblemError
-from .goals import Goal
+from .errors import PinpedError, ProblemError
+from .goals import Goal, NodeSymbols
 
 _AXIS_NAMES = "xyz"
 
@@ -25,6 +31,7 @@ class NodeLayout:
     """Names and offsets of the variables of one node, in order: q, v, qdd, f, a, adot, u."""
 
     def __init__(self, model, torque_names, muscle_names):
+        self.model = model
         n = model.nq
         c = model.coordinate_names
         self.names = ([f"q:{x}" for x in c] + [f"v:{x}" for x in c] + [f"qdd:{x}" for x in c]
@@ -67,6 +74,27 @@ class Torque:
     upper: float
 
 
+def _load_value(load, node):
+    """``load.torque(node)`` as an SX scalar; None if it is not a scalar."""
+    val = load.torque(node)
+    if isinstance(val, (int, float, np.integer, np.floating)):
+        return ca.SX(float(val))
+    if isinstance(val, (ca.SX, ca.DM)) and val.shape == (1, 1):
+        return ca.SX(val)
+    return None
+
+
+@dataclass
+class Load:
+    """A generalized force ``torque(node)`` along ``coordinate`` that is not a control: ``torque``
+    maps a :class:`~pinped.goals.NodeSymbols` to a CasADi SX scalar (N m, or N on a prismatic
+    joint; positive along the coordinate) of the node's q, v, qdd and t."""
+
+    name: str
+    coordinate: str
+    torque: Callable
+
+
 @dataclass
 class Problem:
     """An optimal-control problem on ``model`` over [0, duration] s with ``nodes`` time nodes.
@@ -87,6 +115,7 @@ class Problem:
     initial_values: dict = field(default_factory=dict)
     final_values: dict = field(default_factory=dict)
     periodic_offsets: dict = field(default_factory=dict)
+    loads: list = field(default_factory=list)
 
     def __post_init__(self):
         if not (isinstance(self.nodes, (int, np.integer)) and self.nodes >= 3):
@@ -106,6 +135,51 @@ class Problem:
         self._check_bound(f"u:{name}", lower, upper)
         self.torques.append(Torque(name, coordinate, float(lower), float(upper)))
         return name
+
+    def add_load(self, coordinate, torque, name=None) -> Load:
+        """Add the generalized force ``torque(node)`` (SX scalar, N m or N) on ``coordinate``, e.g. a
+        brake ``lambda node: -3.0 * node.v("crank")``; it may depend on the node's q, v, qdd and t
+        only. Kept in ``problem.loads``; returns the :class:`Load`."""
+        name = name or f"load_{coordinate}"
+        where = f"load '{name}' of problem '{self.name}'"
+        if coordinate not in self.model.coordinate_names:
+            raise ProblemError(f"{where}: no coordinate named '{coordinate}' "
+                               f"(coordinates: {', '.join(self.model.coordinate_names)})")
+        if not callable(torque):
+            raise ProblemError(f"{where}: torque must be a function of the node symbols returning a CasADi scalar")
+        if any(ld.name == name for ld in self.loads):
+            raise ProblemError(f"{where}: a load of that name exists already")
+        load = Load(name, coordinate, torque)
+        lay = self.layout
+        w, t = ca.SX.sym("w", lay.size), ca.SX.sym("t")
+        try:
+            expr = _load_value(load, NodeSymbols(lay, w, t))
+        except PinpedError as e:
+            raise ProblemError(f"{where}: {e}") from None
+        if expr is None:
+            raise ProblemError(f"{where}: torque(node) must return a CasADi SX scalar or a number")
+        deps = np.flatnonzero(ca.which_depends(expr, w, 1, False))
+        other = [lay.names[i] for i in deps if i >= lay.qdd.stop]
+        if other:
+            raise ProblemError(f"{where}: the torque depends on {', '.join(other)}; a load may depend on "
+                               "the node's q, v, qdd and t only")
+        if expr.is_constant() and not np.isfinite(float(ca.evalf(expr))):
+            raise ProblemError(f"{where}: the torque is not finite")
+        self.loads.append(load)
+        return load
+
+    def load_forces(self, node: NodeSymbols) -> ca.SX:
+        """Generalized forces (model.nq,) SX of all loads at ``node`` (N m or N, Pinocchio's q order)."""
+        g = ca.SX.zeros(self.model.nq)
+        for ld in self.loads:
+            g[self.model.coordinate_index(ld.coordinate)] += _load_value(ld, node)
+        return g
+
+    def load_function(self) -> ca.Function:
+        """CasADi Function (w (layout.size,), t) -> generalized forces (model.nq,) of all loads."""
+        lay = self.layout
+        w, t = ca.SX.sym("w", lay.size), ca.SX.sym("t")
+        return ca.Function("loads", [w, t], [self.load_forces(NodeSymbols(lay, w, t))])
 
     def use_muscles(self):
         """Actuate with the model's muscles (excitations u in [0, 1], activations as states)."""

@@ -6,8 +6,8 @@ linearly between the nodes as the trapezoidal collocation does. Dynamics, in the
 with the loop closures as constraints (index-1 form, Baumgarte stabilization of the position and
 velocity drift with rate ``BAUMGARTE`` 1/s)::
 
-    [ M(q)   -Jphi^T ] [ qdd ]   [ B u + tau_muscles(q, v, a) + g_loads(q, v) - h(q, v) ]
-    [ Jphi     0     ] [  f  ] = [ -dJphi v - 2 b Jphi v - b^2 phi(q)                     ]
+    [ M(q)   -Jphi^T ] [ qdd ]   [ B u + tau_muscles(q, v, a) + g_loads(q, v, t) - h(q, v) ]
+    [ Jphi     0     ] [  f  ] = [ -dJphi v - 2 b Jphi v - b^2 phi(q)                        ]
     adot = g(u, a)  (the activation dynamics of the model's muscles)
 
 with M and h from Pinocchio (``crba``, ``nonLinearEffects``), the closures, muscle torques,
@@ -41,7 +41,6 @@ class _Dynamics:
     def __init__(self, problem, time, controls):
         from .model.kinematics import closure_rates_function
         from .muscles.dynamics import activation_rate, muscle_torque_function
-        from .problems.loads import load_function
 
         model, lay = problem.model, problem.layout
         self.model, self.lay, self.n, self.nm = model, lay, model.nq, lay.nm
@@ -57,7 +56,11 @@ class _Dynamics:
             self.tau_m = muscle_torque_function(model)
             u, a = ca.SX.sym("u", self.nm), ca.SX.sym("a", self.nm)
             self.adot = ca.Function("adot", [u, a], [activation_rate(model, u, a)])
-        self.loads = load_function(problem)
+        self.loads = problem.load_function()
+        w = ca.SX.sym("w", lay.size)
+        if ca.depends_on(self.loads(w, 0.0), w[lay.qdd]):
+            raise InputError(f"problem '{problem.name}': a load depends on qdd; the forward simulation "
+                             "supports loads of q, v and t only")
         self.w = np.zeros(lay.size)  # node vector handed to the load function
 
     def controls(self, t):

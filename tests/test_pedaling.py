@@ -1,5 +1,6 @@
 """The pedaling problem (eq. 30): reference CSV, load, guess, a reduced solve (one cycle, dt = 0.04 s)
 with the benchmark's checks, and the forward-simulation check of `pinped verify`."""
+import dataclasses
 import functools
 import json
 import sys
@@ -15,7 +16,6 @@ from pinped.errors import InputError
 from pinped.goals import fourier
 from pinped.model.kinematics import SymbolicKinematics
 from pinped.problems import pedaling
-from pinped.problems.loads import LoadedTranscription, add_load, transcribe
 from pinped.problems.pedaling_guess import kinematic_pedaling_guess
 from pinped.solvers.newton import NewtonOptions
 from pinped.transcription import Transcription
@@ -109,8 +109,8 @@ def _small(load="constant"):
 
 def test_constant_load_enters_the_crank_residual_only():
     p = _small()
-    loaded, plain = transcribe(p), Transcription(p)
-    assert isinstance(loaded, LoadedTranscription)
+    loaded, plain = Transcription(p), Transcription(dataclasses.replace(p, loads=[]))
+    assert [ld.name for ld in p.loads] == ["crank_load"]
     x = np.random.default_rng(0).uniform(-1, 1, loaded.n)
     d = loaded.constraints(x) - plain.constraints(x)
     rows = np.arange(3) * loaded.nc + p.model.coordinate_index("crank")
@@ -123,8 +123,8 @@ def test_nonlinear_load_derivatives_match_fd():
     """A load depending nonlinearly on q and v: Jacobian and Lagrangian Hessian of the loaded NLP
     against central differences."""
     p = _small(load="ergometer")
-    add_load(p, "ankle_r", lambda nd: -0.3 * nd.v("crank") ** 2 * ca.sin(nd.q("ankle_r")), name="test_load")
-    nlp = transcribe(p)
+    p.add_load("ankle_r", lambda nd: -0.3 * nd.v("crank") ** 2 * ca.sin(nd.q("ankle_r")), name="test_load")
+    nlp = Transcription(p)
     rng = np.random.default_rng(1)
     x = rng.uniform(-0.5, 0.5, nlp.n)
     lam = rng.uniform(-1, 1, nlp.m)
@@ -140,7 +140,7 @@ def test_kinematic_guess_is_consistent():
     optimization balances the multibody equations with activations in [0.01, 1]; the pedal angles
     follow the reference up to the Fourier fit of the ankle trajectories (0.1 deg)."""
     p = pedaling.build(**REDUCED)
-    nlp = transcribe(p)
+    nlp = Transcription(p)
     x0 = kinematic_pedaling_guess(p)
     C = nlp.constraints(x0)[: nlp.m_nodes].reshape(p.nodes, nlp.nc)
     n = p.model.nq

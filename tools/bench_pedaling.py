@@ -20,15 +20,15 @@ import time
 
 def run(args):
     from pinped.problems import pedaling
-    from pinped.problems.loads import transcribe
     from pinped.problems.pedaling_continuation import solve_pedaling
     from pinped.solvers.newton import NewtonOptions
+    from pinped.transcription import Transcription
 
     t0, c0 = time.perf_counter(), time.process_time()
     problem = pedaling.build(cycles=args.cycles, dt=args.dt, periodic=args.periodic)
     t_build = time.perf_counter() - t0
     ts = time.perf_counter()
-    nlp = transcribe(problem)
+    nlp = Transcription(problem)
     t_transcribe = time.perf_counter() - ts
     del nlp
     sol = solve_pedaling(problem, options=NewtonOptions(verbose=False), log=print,

@@ -325,10 +325,10 @@ def reference_solve(case, nodes, cap_s, echo=None, solvers=("pinped", "ipopt")):
     """Solve ``case`` at ``nodes`` from its default guess with ``solvers``. Returns (problem, nlp,
     x_default, best (row, Solution) or None, the (row, Solution) pairs of all runs)."""
     from ..guess import straight_line_guess
-    from ..problems.loads import transcribe
+    from ..transcription import Transcription
 
     problem = case.build(nodes)
-    nlp = transcribe(problem)  # the NLP solve() builds: loads (the pedaling crank load) included
+    nlp = Transcription(problem)
     x0 = (case.guess or straight_line_guess)(problem)
     pairs = []
     for solver in solvers:

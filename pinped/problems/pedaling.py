@@ -8,7 +8,7 @@ grid of time step ``dt`` (default 0.01 s: 201 nodes), or one cycle with periodic
 periodic over the window (see ``build``). The registry entry's initial guess runs the continuation of
 :mod:`pinped.problems.pedaling_continuation`.
 
-Crank load (not a control; :mod:`pinped.problems.loads`): ``load="constant"`` (default), a resistive
+Crank load (not a control; :meth:`~pinped.problem.Problem.add_load`): ``load="constant"`` (default), a resistive
 torque -W/(2 pi) = -19.1 N m for W = 120 J per cycle, or ``load="ergometer"``, -k omega with
 k = W/(2 pi omega0) = 3.04 N m s, which absorbs W per cycle at the target cadence omega0.
 
@@ -36,7 +36,6 @@ from ..goals import Custom, Effort, TargetSpeed, fourier
 from ..model import load_model
 from ..problem import Problem
 from . import model_path
-from .loads import add_load
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 REFERENCE_CSV = DATA / "pedal_angle_reference.csv"
@@ -153,10 +152,10 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
     p.add_goal(Effort(p.muscle_names, name="excitation"), w_effort)
     if load == "constant":
         torque = -work_per_cycle / (2 * np.pi)
-        add_load(p, "crank", lambda nd: torque, name="crank_load")
+        p.add_load("crank", lambda nd: torque, name="crank_load")
     else:
         torque = work_per_cycle / (2 * np.pi * omega)
-        add_load(p, "crank", lambda nd: -torque * nd.v("crank"), name="crank_load")
+        p.add_load("crank", lambda nd: -torque * nd.v("crank"), name="crank_load")
     p.initial("q:crank", 0.0)
     p.initial("v:crank", omega)
     # Activations periodic over the window. Free initial activations are exploited (measured at 26
@@ -230,21 +229,7 @@ def summarize(problem, solution) -> dict:
                                                   else {"k_N_m_s": st.load_torque})),
                 build_options=dict(st.options), continuation=list(st.continuation),
                 continuation_time_s=float(sum(r["wall_time_s"] for r in st.continuation)))
-    out.update(_check_loaded(problem, solution))
     return out
-
-
-def _check_loaded(problem, solution) -> dict:
-    """A solution of the NLP without the crank load (a transcription that ignores
-    ``problem.loads``) is no solution of this problem: then report it as not converged."""
-    from .loads import transcribe
-
-    viol = transcribe(problem).max_violation(np.asarray(solution.x, float))
-    if viol <= 1e-6 or not solution.converged:
-        return {}
-    return dict(converged=False, status=f"the solution violates the loaded problem's constraints by {viol:.2e} "
-                "(solved without the crank load: pinped.problems.loads.transcribe must build the NLP)",
-                max_constraint_violation=float(viol))
 
 
 def entry():

@@ -86,7 +86,6 @@ def continuation(problem, log=None, use_ipopt=None):
     ``problem.pedaling.continuation`` (step, solver, nodes, converged, iterations, wall time, status)."""
     from ..api import solve
     from ..solvers.newton import NewtonOptions
-    from .loads import transcribe
     from .pedaling import build
     from .pedaling_guess import kinematic_pedaling_guess
 
@@ -120,20 +119,18 @@ def continuation(problem, log=None, use_ipopt=None):
     x0 = kinematic_pedaling_guess(linear)
     record(f"{kind}kinematic guess", None, levels[0], t0)
     t0 = time.perf_counter()
-    sol = solve(linear, initial_guess=x0, options=NewtonOptions(max_iter=STEP_ITERATIONS, verbose=False),
-                nlp=transcribe(linear))
+    sol = solve(linear, initial_guess=x0, options=NewtonOptions(max_iter=STEP_ITERATIONS, verbose=False))
     record(f"{kind}linear", "newton", levels[0], t0, sol)
     if not use_ipopt:
         return sol
     for nodes in levels:
         t0 = time.perf_counter()
         p = on(nodes)
-        sol = solve(p, solver="ipopt", initial_guess=sol, options=dict(IPOPT_OPTIONS), nlp=transcribe(p))
+        sol = solve(p, solver="ipopt", initial_guess=sol, options=dict(IPOPT_OPTIONS))
         record(f"{kind}ipopt", "ipopt", nodes, t0, sol)
     if tile:
         t0 = time.perf_counter()
-        sol = solve(problem, solver="ipopt", initial_guess=tile_cycles(sol, problem), options=dict(IPOPT_OPTIONS),
-                    nlp=transcribe(problem))
+        sol = solve(problem, solver="ipopt", initial_guess=tile_cycles(sol, problem), options=dict(IPOPT_OPTIONS))
         record(f"{st.cycles} cycles tiled, ipopt", "ipopt", problem.nodes, t0, sol)
     return sol
 
@@ -142,12 +139,11 @@ def solve_pedaling(problem, options=None, callback=None, log=None, use_ipopt=Non
     """Continuation (:func:`continuation`) then the final generalized-Newton solve of ``problem``;
     returns the Solution with the pedaling summary fields in ``extra`` and ``total_wall_time_s``."""
     from ..api import solve
-    from .loads import transcribe
     from .pedaling import summarize
 
     t0 = time.perf_counter()
     warm = continuation(problem, log, use_ipopt)
-    sol = solve(problem, initial_guess=warm, options=options, callback=callback, nlp=transcribe(problem))
+    sol = solve(problem, initial_guess=warm, options=options, callback=callback)
     sol.extra.update(summarize(problem, sol))
     sol.extra["total_wall_time_s"] = time.perf_counter() - t0
     return sol

@@ -79,12 +79,11 @@ def static_activations(problem, W, a_min=0.01):
 
     from ..model.kinematics import closure_rates_function
     from ..muscles.dynamics import muscle_torque_function
-    from .loads import load_function
 
     model, lay = problem.model, problem.layout
     nm, nf = lay.nm, lay.nf
     tau_m = muscle_torque_function(model).map(nm + 1)
-    g_load = load_function(problem)
+    g_load = problem.load_function()
     rates = closure_rates_function(model)
     data = model.pin.createData()
     eps = np.sqrt(1e-3)

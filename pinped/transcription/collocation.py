@@ -7,7 +7,8 @@ banded by construction.
 Equality constraints c(x) = 0, in this order:
 
 1. per node k (``nc`` rows each, node-major): the multibody residual
-   ``RNEA(q, v, qdd) - B u - Jphi(q)^T f - tau_muscles(q, v, a) = 0`` (n rows), the loop closures
+   ``RNEA(q, v, qdd) - B u - Jphi(q)^T f - tau_muscles(q, v, a) - g_loads(q, v, qdd, t) = 0`` (n rows;
+   g_loads: the problem's loads, :meth:`~pinped.problem.Problem.add_load`), the loop closures
    at position, velocity and acceleration level ``phi(q) = 0, Jphi v = 0, Jphi qdd + dJphi v = 0``
    (3 x n_closure rows) and the activation dynamics ``adot - g(u, a) = 0`` (n_muscles rows);
 2. the trapezoidal defects of every interval (eq. 7): for each *independent* coordinate
@@ -19,7 +20,7 @@ Equality constraints c(x) = 0, in this order:
 All nonlinear terms live in per-node functions, so the Hessian of the Lagrangian is block diagonal.
 Derivatives: RNEA and its Jacobian from Pinocchio's analytic ``computeRNEADerivatives``; the
 contraction lam . d2(RNEA) by central differences of those analytic Jacobians (see
-:func:`rnea_hessian`); every other term (closures, muscles, goals) is a CasADi expression, exact to
+:func:`rnea_hessian`); every other term (closures, muscles, loads, goals) is a CasADi expression, exact to
 all orders.
 
 Bounds are simple bounds on x, to be handled as inequalities G(x) >= 0 (eq. 10) by the solver.
@@ -150,7 +151,8 @@ class Transcription(NLP):
         p = ca.vertcat(t, wq, wf)
         q, v, qdd, f = w[lay.q], w[lay.v], w[lay.qdd], w[lay.f]
         kin = SymbolicKinematics(model, q)
-        tau = ca.SX.zeros(n)
+        node = NodeSymbols(lay, w, t, kin)
+        tau = problem.load_forces(node)  # generalized forces (n,): loads, then torques, closures, muscles
         for i, tq in enumerate(problem.torques):
             tau[model.coordinate_index(tq.coordinate)] += w[lay.u_torque][i]
         rows = []
@@ -168,7 +170,6 @@ class Transcription(NLP):
             rows.append(w[lay.adot] - activation_rate(model, w[lay.u_muscle], w[lay.a]))
         c_cas = ca.vertcat(-tau, *rows)
         self.nc = nc = c_cas.shape[0]
-        node = NodeSymbols(lay, w, t)
         L = ca.SX(0)
         self._goal_funs = []
         for goal, weight in problem.goals:
