@@ -174,3 +174,41 @@ def test_bench_solvers_writes_csv_and_profile(tmp_path):
     assert "wall(ipopt)/wall(pinped)" in r.output
     prof = (out / "profile_pinped.txt").read_text()
     assert "NLP callback hessian" in prof and "Newton linear solve" in prof
+
+
+def test_timed_nlp_passes_values_through_and_counts(pedaling21):
+    """The one timing wrapper: unchanged values, attributes passed through, calls and time per
+    callback accumulated (the bench's pinped runs go through it directly)."""
+    from pinped.solvers.ipopt import CALLBACKS, TimedNLP
+
+    nlp, x0, _ = pedaling21
+    timed = TimedNLP(nlp)
+    assert timed.n == nlp.n and timed.layout is nlp.layout and timed.seconds == 0.0
+    lam = np.linspace(-1.0, 1.0, nlp.m)
+    np.testing.assert_array_equal(timed.constraints(x0), nlp.constraints(x0))
+    np.testing.assert_array_equal(timed.hessian(x0, lam, 0.5), nlp.hessian(x0, lam, 0.5))
+    np.testing.assert_array_equal(timed.hessian(x0, lam), nlp.hessian(x0, lam, 1.0))
+    assert timed.objective(x0) == nlp.objective(x0)
+    assert timed.count == dict(objective=1, gradient=0, constraints=1, jacobian=0, hessian=2)
+    assert set(timed.time_s) == set(CALLBACKS) and timed.time_s["gradient"] == 0.0
+    assert timed.time_s["hessian"] > 0 and timed.seconds == pytest.approx(sum(timed.time_s.values()))
+
+
+@needs_ipopt
+def test_ipopt_callback_counts_are_the_wrappers(pedaling21):
+    """solve_ipopt times through the same wrapper: its info counts equal those of a TimedNLP
+    around the NLP it was given (as the bench does), its callback time contains that wrapper's, and
+    pinped's residual at IPOPT's point (one more c, J, grad f) is evaluated only when asked for."""
+    from pinped.solvers.ipopt import TimedNLP, solve_ipopt
+
+    nlp, x0, _ = pedaling21
+    outer = TimedNLP(nlp)
+    res = solve_ipopt(outer, x0, report_residual=False)
+    assert res.converged, res.status
+    assert "E_inf_newton" not in res.info
+    assert res.info["callback_count"] == outer.count and outer.count["hessian"] >= res.iterations
+    assert sum(res.info["callback_time_s"].values()) >= outer.seconds > 0
+    outer = TimedNLP(nlp)
+    res = solve_ipopt(outer, x0)
+    more = {c: outer.count[c] - res.info["callback_count"][c] for c in outer.count}
+    assert more == dict(objective=0, gradient=1, constraints=1, jacobian=1, hessian=0)

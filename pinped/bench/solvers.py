@@ -27,44 +27,11 @@ import numpy as np
 from ..commands.bench import bench
 from ..errors import InputError
 from ..io import atomic
+from ..solvers.ipopt import CALLBACKS, TimedNLP
 
-CALLBACKS = ("objective", "gradient", "constraints", "jacobian", "hessian")
 CSV_COLUMNS = ("solver", "iterations", "wall_s", "wall_median_s", "cpu_s", "time_per_iter_s",
                "callbacks_s", "callbacks_per_iter_s", "solver_own_s", "solver_own_per_iter_s", "objective",
                "max_constraint_violation", "E_inf_pinped", "converged", "status")
-
-
-class TimedNLP:
-    """Proxy of an NLP that accumulates the wall time of its value callbacks (shared by both
-    solvers); everything else is passed through."""
-
-    def __init__(self, nlp):
-        self._nlp = nlp
-        self.seconds = 0.0
-
-    def __getattr__(self, name):
-        return getattr(self._nlp, name)
-
-    def _timed(self, name, *args):
-        t = time.perf_counter()
-        out = getattr(self._nlp, name)(*args)
-        self.seconds += time.perf_counter() - t
-        return out
-
-    def objective(self, x):
-        return self._timed("objective", x)
-
-    def gradient(self, x):
-        return self._timed("gradient", x)
-
-    def constraints(self, x):
-        return self._timed("constraints", x)
-
-    def jacobian(self, x):
-        return self._timed("jacobian", x)
-
-    def hessian(self, x, lam, sigma=1.0):
-        return self._timed("hessian", x, lam, sigma)
 
 
 def _load(problem, nodes):
@@ -96,7 +63,7 @@ def _run(name, nlp, x0, tol, max_iter, ipopt_opts):
     if name == "pinped":
         res = solve_newton(timed, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
     else:
-        res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts})
+        res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts}, report_residual=False)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return res, wall, timed.seconds, newton_residual(nlp, res.x, res.lam, res.lam_bounds), cpu
 

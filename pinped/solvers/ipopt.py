@@ -70,20 +70,34 @@ def ipopt_options(options=None) -> dict:
     return opts
 
 
-class _Callbacks:
-    """cyipopt's problem object: the NLP's callbacks, timed, plus the per-iteration history."""
+#: the NLP's value callbacks (those both solvers call every iteration)
+CALLBACKS = ("objective", "gradient", "constraints", "jacobian", "hessian")
 
-    def __init__(self, nlp, callback, t0, should_stop=None):
-        self.nlp, self.callback, self.t0, self.should_stop = nlp, callback, t0, should_stop
-        self.history = []
-        self.eval_time = dict(objective=0.0, gradient=0.0, constraints=0.0, jacobian=0.0, hessian=0.0)
-        self.eval_count = dict.fromkeys(self.eval_time, 0)
+
+class TimedNLP:
+    """Proxy of an NLP that times its five value callbacks (:data:`CALLBACKS`): ``time_s[name]``
+    (wall seconds, summed) and ``count[name]`` (calls); every other attribute is the NLP's. The one
+    timing wrapper: :func:`solve_ipopt` solves through it, ``pinped bench solvers`` wraps the NLP
+    of each solver's run in one."""
+
+    def __init__(self, nlp):
+        self.nlp = nlp
+        self.time_s = dict.fromkeys(CALLBACKS, 0.0)
+        self.count = dict.fromkeys(CALLBACKS, 0)
+
+    @property
+    def seconds(self) -> float:
+        """Wall seconds inside all value callbacks."""
+        return sum(self.time_s.values())
+
+    def __getattr__(self, name):
+        return getattr(self.nlp, name)
 
     def _timed(self, name, *args):
         t = time.perf_counter()
         out = getattr(self.nlp, name)(*args)
-        self.eval_time[name] += time.perf_counter() - t
-        self.eval_count[name] += 1
+        self.time_s[name] += time.perf_counter() - t
+        self.count[name] += 1
         return out
 
     def objective(self, x):
@@ -98,11 +112,21 @@ class _Callbacks:
     def jacobian(self, x):
         return self._timed("jacobian", x)
 
+    def hessian(self, x, lam, sigma=1.0):
+        return self._timed("hessian", x, lam, sigma)
+
+
+class _Callbacks(TimedNLP):
+    """cyipopt's problem object: the NLP's callbacks, timed, their sparsity patterns, and the
+    per-iteration history."""
+
+    def __init__(self, nlp, callback, t0, should_stop=None):
+        super().__init__(nlp)
+        self.callback, self.t0, self.should_stop = callback, t0, should_stop
+        self.history = []
+
     def jacobianstructure(self):
         return self.nlp.jac_rows, self.nlp.jac_cols
-
-    def hessian(self, x, lam, sigma):
-        return self._timed("hessian", x, lam, sigma)
 
     def hessianstructure(self):
         return self.nlp.hess_rows, self.nlp.hess_cols
@@ -118,15 +142,16 @@ class _Callbacks:
         return not (self.should_stop and self.should_stop())  # False stops IPOPT (Ctrl-C)
 
 
-def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None) -> SolverResult:
+def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_residual=True) -> SolverResult:
     """Solve ``nlp`` (a :class:`pinped.transcription.nlp.NLP`) with IPOPT from ``x0``.
 
     ``options``: see :func:`ipopt_options`. ``callback(record)`` after every IPOPT iteration with
     the history record (``should_stop()`` returning True stops IPOPT cleanly): iter, E_inf = max(inf_pr, inf_du) (IPOPT's unscaled constraint violation
     and scaled dual infeasibility), phi = f(x_k) (IPOPT's filter has no single merit value), step =
     alpha_pr, time_s, and IPOPT's inf_pr, inf_du, mu, restoration. ``info`` holds IPOPT's status code,
-    the options used, the time and count of each NLP callback, and ``E_inf_newton``: pinped's
-    |E|_inf (eq. 17, r_z = 0, r_u = 1) at IPOPT's final point and multipliers.
+    the options used, the time and count of each NLP callback (IPOPT's calls only) and, with
+    ``report_residual``, ``E_inf_newton``: pinped's |E|_inf (eq. 17, r_z = 0, r_u = 1) at IPOPT's
+    final point and multipliers (one more evaluation of c, J and grad f, after ``wall_time_s``).
     """
     cyipopt = _cyipopt()
     t0 = time.perf_counter()
@@ -152,8 +177,9 @@ def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None) -> Solve
     x, lam = np.asarray(out["x"], float), np.asarray(out["mult_g"], float)
     iters = cb.history[-1]["iter"] if cb.history else 0
     info = dict(ipopt_status=code, ipopt_status_name=STATUS_NAMES.get(code, "unknown"), ipopt_options=opts,
-                callback_time_s=dict(cb.eval_time), callback_count=dict(cb.eval_count),
-                E_inf_newton=newton_residual(nlp, x, lam, lam_bounds))
+                callback_time_s=dict(cb.time_s), callback_count=dict(cb.count))
+    if report_residual:
+        info["E_inf_newton"] = newton_residual(nlp, x, lam, lam_bounds)
     status = f"IPOPT {STATUS_NAMES.get(code, 'status')} ({code}) after {iters} iterations: {msg}"
     return SolverResult(x, lam, lam_bounds, code == 0, status, iters, cb.history, wall, info)
 
