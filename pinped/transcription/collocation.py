@@ -19,9 +19,9 @@ Equality constraints c(x) = 0, in this order:
 
 All nonlinear terms live in per-node functions, so the Hessian of the Lagrangian is block diagonal.
 Derivatives: RNEA and its Jacobian from Pinocchio's analytic ``computeRNEADerivatives``; the
-contraction lam . d2(RNEA) by central differences of those analytic Jacobians (see
-:func:`rnea_hessian`); every other term (closures, muscles, loads, goals) is a CasADi expression, exact to
-all orders.
+contraction lam . d2(RNEA) by central differences of those analytic Jacobians, all nodes at once
+(:mod:`pinped.transcription.rnea`); every other term (closures, muscles, loads, goals) is a CasADi
+expression, exact to all orders.
 
 Bounds are simple bounds on x, to be handled as inequalities G(x) >= 0 (eq. 10) by the solver.
 Cost: sum_k w_k L(node_k) + phi(node_N-1) with trapezoid weights h(1/2, 1, ..., 1, 1/2) by default or
@@ -40,9 +40,8 @@ from ..errors import ProblemError
 from ..goals import NodeSymbols
 from ..model.kinematics import SymbolicKinematics
 from .nlp import NLP
-
-#: central-difference step for the second derivatives of RNEA (rad, rad/s); error O(h^2)
-RNEA_FD_STEP = 1e-5
+from .rnea import rnea_hessian, rnea_hessians  # noqa: F401 (rnea_hessian: re-exported for tests)
+from .rnea import sym_mass_matrix as _sym_matrix
 
 
 def quadrature_weights(kind: str, nodes: int, h: float) -> np.ndarray:
@@ -57,48 +56,6 @@ def quadrature_weights(kind: str, nodes: int, h: float) -> np.ndarray:
     w[1::2] = 4.0
     w[[0, -1]] = 1.0
     return w * h / 3
-
-
-_UPPER = {}
-
-
-def _sym_matrix(M):
-    """Pinocchio fills only the upper triangle of the mass matrix: mirror it."""
-    n = M.shape[0]
-    mask = _UPPER.get(n)
-    if mask is None:
-        mask = _UPPER[n] = np.triu(np.ones((n, n), bool))
-    return np.where(mask, M, M.T)
-
-
-def rnea_hessian(pm, data, q, v, a, lam, h=RNEA_FD_STEP):
-    """Hessian (3n, 3n) of lam . RNEA(q, v, a) w.r.t. (q, v, a), from Pinocchio's analytic first
-    derivatives g = lam . d(RNEA)/d(q, v, a):
-
-    - columns along q: central differences of g (tangent space, ``pin.integrate``), error O(h^2);
-    - the v-v block: RNEA is quadratic in v, so lam . dRNEA/dv is linear in v and a one-sided
-      difference is exact up to rounding;
-    - blocks with a: RNEA is linear in a (a-a block 0) and the a-q block follows by symmetry.
-    3n + 1 calls of ``computeRNEADerivatives``.
-    """
-    n = pm.nv
-
-    def grad(qq, vv):
-        dq, dv, M = pin.computeRNEADerivatives(pm, data, qq, vv, a)
-        return np.concatenate([lam @ dq, lam @ dv, lam @ _sym_matrix(M)])
-
-    H = np.zeros((3 * n, 3 * n))
-    e = np.zeros(n)
-    g0 = grad(q, v)[n:2 * n]
-    for j in range(n):
-        e[j] = h
-        H[:, j] = (grad(pin.integrate(pm, q, e), v) - grad(pin.integrate(pm, q, -e), v)) / (2 * h)
-        H[n:2 * n, n + j] = (grad(q, v + e)[n:2 * n] - g0) / h
-        e[j] = 0.0
-    H[:n, n:2 * n] = H[n:2 * n, :n].T
-    H[:2 * n, 2 * n:] = H[2 * n:, :2 * n].T
-    H[2 * n:, 2 * n:] = 0.0
-    return 0.5 * (H + H.T)
 
 
 def _casadi_name(name):
@@ -316,10 +273,7 @@ class Transcription(NLP):
         Q, V, A = self._dyn_parts(W)
         pm, d = self.model.pin, self._pin_data
         r, c = self._pin_H_sel
-        n = self.n_coord
-        for k in range(self.N):
-            H = rnea_hessian(pm, d, Q[:, k], V[:, k], A[:, k], Lam[:n, k])
-            vals[k, self._map_H_pin] += H[r, c]
+        vals[:, self._map_H_pin] += rnea_hessians(pm, d, Q, V, A, Lam[: self.n_coord])[:, r, c]
         return vals.ravel()
 
     # ---- inspection -------------------------------------------------------------------------------
