@@ -107,26 +107,58 @@ def profile_newton(nlp, x0, tol, max_iter, top=25) -> str:
     def cum(path_end, func):
         return sum(v[3] for (f, _, fn), v in st.stats.items() if f.endswith(path_end) and fn == func)
 
-    cb = {c: cum("transcription/collocation.py", c) for c in CALLBACKS}
+    def within(path_end, func, caller_end, caller):
+        """Seconds spent in ``func`` when called from ``caller``."""
+        return sum(cv[3] for (f, _, fn), v in st.stats.items() if f.endswith(path_end) and fn == func
+                   for (cf, _, cfn), cv in v[4].items() if cf.endswith(caller_end) and cfn == caller)
+
+    col, nwt = "transcription/collocation.py", "solvers/newton.py"
+    cb = {c: cum(col, c) for c in CALLBACKS}
     lin = cum("solvers/linalg.py", "solve")
-    assembly = cum("solvers/newton.py", "matrix") - cb["hessian"]
-    e_eval = cum("solvers/newton.py", "evaluate") - cb["constraints"] - cb["jacobian"] - cb["gradient"]
-    total = cum("solvers/newton.py", "solve_newton")
+    assembly = (cum(nwt, "primal_block") - within(col, "hessian", nwt, "primal_block")
+                + cum(nwt, "matrix") - within(nwt, "primal_block", nwt, "matrix"))
+    e_eval = cum(nwt, "evaluate") - sum(within(col, c, nwt, "evaluate") for c in ("constraints", "jacobian", "gradient"))
+    total = cum(nwt, "solve_newton")
     lines = [f"pinped Newton solve under cProfile: {res.iterations} iterations, {total:.3f} s profiled "
              f"({wall:.3f} s wall with profiling overhead), {res.status}", "",
              "where the time goes (cumulative seconds, share of the profiled solve):"]
     parts = [(f"NLP callback {c}", cb[c]) for c in CALLBACKS] + [
         ("Newton linear solve (RCM permutation + SuperLU factor/solve)", lin),
-        ("Newton matrix assembly (scipy.sparse, excluding the Hessian callback)", assembly),
+        ("Newton matrix assembly (scipy.sparse; primal block and saddle matrix)", assembly),
         ("E evaluation outside the callbacks", e_eval)]
     parts.append(("rest (line search bookkeeping, set-up)", total - sum(p[1] for p in parts)))
     for label, sec in parts:
         lines.append(f"  {label:<72s} {sec:8.3f} s  {100 * sec / total:5.1f} %")
+    lines += ["", "inside the callbacks: direct callees by cumulative seconds, share of the profiled solve "
+              "(Pinocchio's Boost.Python calls are not seen by cProfile: they count as the caller's own time)"]
+    for path_end, func in [("transcription/collocation.py", c) for c in CALLBACKS] + [
+            ("transcription/rnea.py", "rnea_hessians")]:
+        lines += _callees(st, path_end, func, total)
     for key, title in (("tottime", "own time"), ("cumulative", "cumulative time")):
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats(key).print_stats(top)
         lines += ["", f"---- top {top} functions by {title} ----", buf.getvalue().split("\n", 4)[-1].rstrip()]
     return "\n".join(lines) + "\n"
+
+
+def _callees(st, path_end, func, total, top=5) -> list:
+    """Lines: the ``top`` direct callees of ``func`` (defined in a file ending ``path_end``) by
+    the cumulative time spent in them from ``func``, and ``func``'s own time."""
+    keys = [k for k in st.stats if k[0].endswith(path_end) and k[2] == func]
+    if not keys:
+        return []
+    spent = {}
+    for callee, v in st.stats.items():
+        for caller, cv in v[4].items():
+            if caller in keys:
+                name = f"{callee[0].rsplit('/', 1)[-1]}:{callee[2]}" if callee[0] != "~" else callee[2]
+                spent[name] = spent.get(name, 0.0) + cv[3]
+    own = sum(st.stats[k][2] for k in keys)
+    cum_s = sum(st.stats[k][3] for k in keys)
+    out = [f"  {func} ({cum_s:.3f} s):"]
+    for name, sec in sorted(spent.items(), key=lambda kv: -kv[1])[:top] + [("own time", own)]:
+        out.append(f"    {name[:68]:<68s} {sec:8.3f} s  {100 * sec / total:5.1f} %")
+    return out
 
 
 def _parse_options(pairs):
@@ -164,7 +196,8 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     ipopt_opts = dict(ipopt_opts or {})
     entry, prob = _load(problem, nodes)
     nlp = Transcription(prob)
-    x0 = np.asarray(entry.guess(prob), float)
+    guess = entry.guess(prob)  # an array, or a Solution (pedaling: the continuation's last step)
+    x0 = np.asarray(getattr(guess, "x", guess), float)
     for c in CALLBACKS[:-1]:  # warm up every callback once, outside the timings
         getattr(nlp, c)(x0)
     nlp.hessian(x0, np.zeros(nlp.m), 1.0)
@@ -184,6 +217,9 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     echo(f"{problem}, {prob.nodes} nodes: {nlp.n} primal unknowns, {nlp.m} constraints, "
          f"{len(nlp.bound_rows()[0])} bounds; tol {tol:g} (ipopt-strict: compl_inf_tol "
          f"{strict['compl_inf_tol']:.1e}); fastest of {max(repeat, 1)} interleaved runs")
+    if hasattr(guess, "x"):
+        echo(f"common initial guess: x of a {guess.solver} solution of {guess.nodes} nodes ({guess.status}); "
+             "multipliers at each solver's default")
     echo(f"{'solver':<13s}{'iters':>6s}{'wall s':>9s}{'s/iter':>9s}{'callbk s':>10s}{'own s':>9s}"
          f"{'objective':>19s}{'max viol':>10s}{'|E| ours':>10s}  converged")
     for r in rows:

@@ -17,6 +17,8 @@ output; the contractions with lam and the assembly are numpy operations over all
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import pinocchio as pin
 
@@ -28,10 +30,14 @@ _VECTOR_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRev
                   "JointModelTranslation"}
 
 
+@lru_cache(maxsize=None)
+def _upper(n):
+    return np.triu(np.ones((n, n), bool))
+
+
 def sym_mass_matrix(M):
     """Pinocchio fills only the upper triangle of the mass matrix: mirror it. M (..., n, n)."""
-    n = M.shape[-1]
-    return np.where(np.triu(np.ones((n, n), bool)), M, np.swapaxes(M, -1, -2))
+    return np.where(_upper(M.shape[-1]), M, np.swapaxes(M, -1, -2))
 
 
 def _perturbed(pm, Qn, h):
