@@ -28,6 +28,7 @@ def _example(name):
 swingup = _example("double_pendulum_swingup")
 reaching = _example("reaching_two_link_arm")
 pedaling = _example("simple_pedaling")
+friction = _example("reach_with_friction")
 
 
 @functools.lru_cache(maxsize=None)
@@ -146,6 +147,46 @@ def test_simple_pedaling_example_is_the_ready_made_problem():
     assert sol.objective == pytest.approx(ref.objective, rel=1e-10)
 
 
+@functools.lru_cache(maxsize=None)
+def friction_solved(solver="newton"):
+    from pinped import solve
+
+    return solve(friction.build(21), solver=solver, options=QUIET if solver == "newton" else None)
+
+
+def test_reach_with_friction_converges_with_the_loads_in_its_dynamics():
+    """21 nodes, Newton from the default guess: converged within the bounds; at every node the
+    torques balance the dynamics with the friction loads, tau = RNEA(q, v, qdd) + b v (Pinocchio);
+    the final-goal value is the weighted squared distance of the hand (Pinocchio) to the target."""
+    import pinocchio as pin
+
+    problem = friction.build(21)
+    sol = friction_solved()
+    assert sol.converged, f"{sol.status}; |E| history {sol.residual_history}"
+    pm, data = problem.model.pin, problem.model.pin.createData()
+    assert np.all(sol.q >= pm.lowerPositionLimit - 1e-9) and np.all(sol.q <= pm.upperPositionLimit + 1e-9)
+    assert np.all(np.abs(sol.controls) <= 20.0 + 1e-9)
+    tau = np.array([pin.rnea(pm, data, q, v, a) for q, v, a in zip(sol.q, sol.v, sol.qdd)]) + 0.8 * sol.v
+    np.testing.assert_allclose(sol.controls, tau, atol=1e-9)
+    pin.framesForwardKinematics(pm, data, sol.q[-1])
+    hand = data.oMf[problem.model.frame_id("hand")].translation[:2]
+    assert sol.goal_values["miss"] == pytest.approx(1e4 * np.sum((hand - [0.17, 0.62]) ** 2), rel=1e-10)
+    assert np.linalg.norm(hand - [0.17, 0.62]) < 0.02  # m
+
+
+def test_reach_with_friction_objective_is_ipopts():
+    """The objective Newton reaches equals IPOPT's on the same 21-node NLP (the reference value)."""
+    _ipopt()
+    newton, ipopt = friction_solved(), friction_solved("ipopt")
+    assert newton.converged and ipopt.converged, (newton.status, ipopt.status)
+    assert newton.objective == pytest.approx(ipopt.objective, rel=1e-8)
+    np.testing.assert_allclose(newton.x, ipopt.x, atol=1e-5)
+
+
+def test_reach_with_friction_is_a_short_complete_script():
+    assert len((ROOT / "examples" / "reach_with_friction.py").read_text().splitlines()) < 30
+
+
 def test_example_runs_as_a_script():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "simple_pedaling.py"), "--nodes", "21"],
@@ -170,3 +211,23 @@ def test_tutorial_script_runs(tmp_path, monkeypatch, capsys):
     assert "converged: |E|_inf" in out and "elbow_barrier" in out
     summary = json.loads((tmp_path / "results" / "reach" / "summary.json").read_text())
     assert summary["converged"] is True and set(summary["goal_values"]) == {"effort", "elbow_barrier"}
+
+
+def test_tutorial_loads_snippet_runs(monkeypatch):
+    """The "Loads" snippet of docs/tutorial.md runs and gives the loads it shows; the refused load
+    after it raises the ProblemError printed there, word for word."""
+    import re
+
+    from pinped.errors import ProblemError
+
+    text = (ROOT / "docs" / "tutorial.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text[text.index("test_tutorial_loads_snippet_runs"):], re.S)
+    monkeypatch.chdir(ROOT)
+    ns = {}
+    exec(compile(blocks[0], "tutorial-loads", "exec"), ns)
+    shown = re.search(r"\[ld\.name for ld in arm\.loads\]\s+# (\[.*\])", blocks[0]).group(1)
+    assert repr([ld.name for ld in ns["arm"].loads]) == shown
+    code, *comment = blocks[1].strip().splitlines()
+    with pytest.raises(ProblemError) as err:
+        exec(code, ns)
+    assert "ProblemError: " + str(err.value) == " ".join(c.lstrip("# ") for c in comment)
