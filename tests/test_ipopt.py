@@ -212,3 +212,31 @@ def test_ipopt_callback_counts_are_the_wrappers(pedaling21):
     res = solve_ipopt(outer, x0)
     more = {c: outer.count[c] - res.info["callback_count"][c] for c in outer.count}
     assert more == dict(objective=0, gradient=1, constraints=1, jacobian=1, hessian=0)
+
+
+@needs_ipopt
+def test_warm_start_from_newton_multipliers(pedaling21):
+    """lam0 / lam_bounds0 in pinped's conventions reach IPOPT as mult_g, z_L, z_U: from Newton's
+    primal-dual optimum with a small barrier IPOPT stops at once, and sooner than from x alone."""
+    from pinped.solvers.ipopt import solve_ipopt
+
+    nlp, _, ref = pedaling21
+    small = {"mu_init": 1e-9, "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}
+    warm = solve_ipopt(nlp, ref.x, small, lam0=ref.lam, lam_bounds0=ref.lam_bounds)
+    cold = solve_ipopt(nlp, ref.x, small)
+    assert warm.converged and cold.converged, (warm.status, cold.status)
+    assert warm.info["ipopt_options"]["warm_start_init_point"] == "yes"
+    assert warm.iterations <= 3 < cold.iterations
+    np.testing.assert_allclose(warm.lam_bounds, ref.lam_bounds, atol=1e-6)
+    with pytest.raises(SolverError, match="both lam0 and lam_bounds0"):
+        solve_ipopt(nlp, ref.x, lam0=ref.lam)
+
+
+@needs_ipopt
+def test_bench_guess_multipliers_need_a_solution(tmp_path):
+    from pinped.bench.solvers import run_bench
+    from pinped.errors import InputError
+
+    with pytest.raises(InputError, match="carries no multipliers"):
+        run_bench("simple-pedaling", str(tmp_path), nodes=11, repeat=1, echo=lambda s: None, multipliers="guess")
+    assert not (tmp_path / "solvers.csv").exists()

@@ -54,16 +54,17 @@ def strict_compl_tol(nlp, res, tol) -> float:
     return tol * float(np.clip(zmin, 1e-6, 1.0))
 
 
-def _run(name, nlp, x0, tol, max_iter, ipopt_opts):
+def _run(name, nlp, x0, tol, max_iter, ipopt_opts, lam0=None, lamb0=None):
     from ..solvers.ipopt import newton_residual, solve_ipopt
     from ..solvers.newton import NewtonOptions, solve_newton
 
     timed = TimedNLP(nlp)
     c0, t0 = time.process_time(), time.perf_counter()
     if name == "pinped":
-        res = solve_newton(timed, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
+        res = solve_newton(timed, x0, lam0, lamb0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
     else:
-        res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts}, report_residual=False)
+        res = solve_ipopt(timed, x0, {"tol": tol, "max_iter": max_iter, **ipopt_opts}, report_residual=False,
+                          lam0=lam0, lam_bounds0=lamb0)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return res, wall, timed.seconds, newton_residual(nlp, res.x, res.lam, res.lam_bounds), cpu
 
@@ -91,15 +92,15 @@ def trajectory_differences(nlp, xa, xb) -> dict:
     return out
 
 
-def profile_newton(nlp, x0, tol, max_iter, top=25) -> str:
-    """cProfile of one Newton solve: the split callbacks / Newton linear algebra / rest, then the
-    top functions by own time and by cumulative time."""
+def profile_newton(nlp, x0, tol, max_iter, top=25, lam0=None, lamb0=None) -> str:
+    """cProfile of one Newton solve: the split callbacks / Newton linear algebra / rest, the direct
+    callees of each callback, then the top functions by own time and by cumulative time."""
     from ..solvers.newton import NewtonOptions, solve_newton
 
     prof = cProfile.Profile()
     t0 = time.perf_counter()
     prof.enable()
-    res = solve_newton(nlp, x0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
+    res = solve_newton(nlp, x0, lam0, lamb0, options=NewtonOptions(tol=tol, max_iter=max_iter, verbose=False))
     prof.disable()
     wall = time.perf_counter() - t0
     st = pstats.Stats(prof)
@@ -187,8 +188,11 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
-def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=print):
-    """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows."""
+def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=print,
+              multipliers="default"):
+    """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows.
+    ``multipliers``: "default" (each solver's: zero / IPOPT's least squares) or "guess" (both start
+    from the multipliers of the guess, which must then be a Solution of this NLP)."""
     from ..solvers.ipopt import _cyipopt
     from ..transcription import Transcription
 
@@ -198,20 +202,26 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     nlp = Transcription(prob)
     guess = entry.guess(prob)  # an array, or a Solution (pedaling: the continuation's last step)
     x0 = np.asarray(getattr(guess, "x", guess), float)
+    start = ()
+    if multipliers == "guess":
+        if len(getattr(guess, "lam", ())) != nlp.m or len(guess.lam_bounds) != len(nlp.bound_rows()[0]):
+            raise InputError(f"--multipliers guess: the initial guess of '{problem}' carries no multipliers of "
+                             "this NLP (it is not a Solution of the same problem and node count)")
+        start = (np.asarray(guess.lam, float), np.asarray(guess.lam_bounds, float))
     for c in CALLBACKS[:-1]:  # warm up every callback once, outside the timings
         getattr(nlp, c)(x0)
     nlp.hessian(x0, np.zeros(nlp.m), 1.0)
     runs = {"pinped": [], "ipopt": [], "ipopt-strict": []}
     strict = None
     for _ in range(max(repeat, 1)):
-        runs["pinped"].append(_run("pinped", nlp, x0, tol, max_iter, {}))
-        runs["ipopt"].append(_run("ipopt", nlp, x0, tol, max_iter, ipopt_opts))
+        runs["pinped"].append(_run("pinped", nlp, x0, tol, max_iter, {}, *start))
+        runs["ipopt"].append(_run("ipopt", nlp, x0, tol, max_iter, ipopt_opts, *start))
         if strict is None:
             strict = {"compl_inf_tol": strict_compl_tol(nlp, runs["ipopt"][0][0], tol), **ipopt_opts}
-        runs["ipopt-strict"].append(_run("ipopt", nlp, x0, tol, max_iter, strict))
+        runs["ipopt-strict"].append(_run("ipopt", nlp, x0, tol, max_iter, strict, *start))
     rows = [_row(name, nlp, r) for name, r in runs.items()]
     atomic.write_text(f"{out}/solvers.csv", _csv(rows))
-    atomic.write_text(f"{out}/profile_pinped.txt", profile_newton(nlp, x0, tol, max_iter))
+    atomic.write_text(f"{out}/profile_pinped.txt", profile_newton(nlp, x0, tol, max_iter, 25, *start))
 
     p = rows[0]
     echo(f"{problem}, {prob.nodes} nodes: {nlp.n} primal unknowns, {nlp.m} constraints, "
@@ -219,7 +229,7 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
          f"{strict['compl_inf_tol']:.1e}); fastest of {max(repeat, 1)} interleaved runs")
     if hasattr(guess, "x"):
         echo(f"common initial guess: x of a {guess.solver} solution of {guess.nodes} nodes ({guess.status}); "
-             "multipliers at each solver's default")
+             + ("its multipliers for both solvers" if start else "multipliers at each solver's default"))
     echo(f"{'solver':<13s}{'iters':>6s}{'wall s':>9s}{'s/iter':>9s}{'callbk s':>10s}{'own s':>9s}"
          f"{'objective':>19s}{'max viol':>10s}{'|E| ours':>10s}  converged")
     for r in rows:
@@ -246,9 +256,12 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
 @click.option("--repeat", type=int, default=3, show_default=True, help="runs per solver (fastest is reported)")
 @click.option("--ipopt-option", "ipopt_option", multiple=True, metavar="KEY=VALUE",
               help="extra IPOPT option for both IPOPT runs (repeatable), e.g. mu_strategy=adaptive")
-def solvers_cmd(problem, out, nodes, tol, max_iter, repeat, ipopt_option):
+@click.option("--multipliers", type=click.Choice(["default", "guess"]), default="default", show_default=True,
+              help="initial multipliers: each solver's default, or the guess's (a Solution, e.g. pedaling's continuation)")
+def solvers_cmd(problem, out, nodes, tol, max_iter, repeat, ipopt_option, multipliers):
     """pinped's Newton solver against IPOPT on the same NLP; writes DIR/solvers.csv and
     DIR/profile_pinped.txt and prints the wall-time ratios."""
-    rows = run_bench(problem, out, nodes, tol, max_iter, repeat, _parse_options(ipopt_option), click.echo)
+    rows = run_bench(problem, out, nodes, tol, max_iter, repeat, _parse_options(ipopt_option), click.echo,
+                     multipliers)
     if not all(r["converged"] for r in rows):
         raise SystemExit(1)

@@ -142,10 +142,14 @@ class _Callbacks(TimedNLP):
         return not (self.should_stop and self.should_stop())  # False stops IPOPT (Ctrl-C)
 
 
-def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_residual=True) -> SolverResult:
+def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_residual=True,
+                lam0=None, lam_bounds0=None) -> SolverResult:
     """Solve ``nlp`` (a :class:`pinped.transcription.nlp.NLP`) with IPOPT from ``x0``.
 
-    ``options``: see :func:`ipopt_options`. ``callback(record)`` after every IPOPT iteration with
+    ``lam0`` (m,) and ``lam_bounds0`` (pinped's conventions, see the module docstring): initial
+    multipliers, given together; IPOPT then starts from them (``warm_start_init_point yes`` unless
+    ``options`` say otherwise; its barrier still starts at ``mu_init``). ``options``: see
+    :func:`ipopt_options`. ``callback(record)`` after every IPOPT iteration with
     the history record (``should_stop()`` returning True stops IPOPT cleanly): iter, E_inf = max(inf_pr, inf_du) (IPOPT's unscaled constraint violation
     and scaled dual infeasibility), phi = f(x_k) (IPOPT's filter has no single merit value), step =
     alpha_pr, time_s, and IPOPT's inf_pr, inf_du, mu, restoration. ``info`` holds IPOPT's status code,
@@ -156,6 +160,11 @@ def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_r
     cyipopt = _cyipopt()
     t0 = time.perf_counter()
     opts = ipopt_options(options)
+    warm = lam0 is not None
+    if warm != (lam_bounds0 is not None):
+        raise SolverError("IPOPT warm start: give both lam0 and lam_bounds0, or neither")
+    if warm:
+        opts.setdefault("warm_start_init_point", "yes")
     cb = _Callbacks(nlp, callback, t0, should_stop)
     m = nlp.m
     prob = cyipopt.Problem(n=nlp.n, m=m, problem_obj=cb,
@@ -167,12 +176,18 @@ def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_r
             prob.add_option(key, val)
         except TypeError:
             raise SolverError(f"IPOPT option '{key}' = {val!r}: not a valid IPOPT option or of the wrong type") from None
-    _, out = prob.solve(np.asarray(x0, float).copy())
+    k, _, _ = nlp.bound_rows()
+    n_lo = int(np.sum(np.isfinite(nlp.x_lb)))
+    start = {}
+    if warm:
+        lb0 = np.asarray(lam_bounds0, float)
+        zl, zu = np.zeros(nlp.n), np.zeros(nlp.n)
+        zl[k[:n_lo]], zu[k[n_lo:]] = -lb0[:n_lo], -lb0[n_lo:]
+        start = dict(lagrange=np.asarray(lam0, float).copy(), zl=zl, zu=zu)
+    _, out = prob.solve(np.asarray(x0, float).copy(), **start)
     wall = time.perf_counter() - t0
     code = int(out["status"])
     msg = out["status_msg"].decode() if isinstance(out["status_msg"], bytes) else str(out["status_msg"])
-    k, _, _ = nlp.bound_rows()
-    n_lo = int(np.sum(np.isfinite(nlp.x_lb)))
     lam_bounds = np.concatenate([-out["mult_x_L"][k[:n_lo]], -out["mult_x_U"][k[n_lo:]]])
     x, lam = np.asarray(out["x"], float), np.asarray(out["mult_g"], float)
     iters = cb.history[-1]["iter"] if cb.history else 0
