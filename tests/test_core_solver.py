@@ -141,6 +141,7 @@ def test_saddle_start_is_detected_and_left(di_model):
     sol = solve(p, initial_guess=x0, options=QUIET)
     assert sol.converged, sol.status
     assert sol.extra["steps"]["escape"] >= 1
-    assert sol.extra["reduced_hessian_negative"] == 0
+    assert sol.extra["saddle"] is False
+    assert sol.extra["inertia"] == (sol.primal_unknowns, sol.unknowns - sol.primal_unknowns, 0)
     assert np.all(np.abs(np.abs(sol.q[:, 0]) - 1.0) < 0.1)  # in a well, not on the hump
     assert sol.objective < plain.objective

@@ -11,6 +11,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from conftest import ROOT
 
+from pinped.api import convergence_order
+
 from pinped.problems.simple_pedaling import simple_pedaling
 from pinped.solvers.newton import NewtonOptions
 from pinped.transcription import Transcription
@@ -53,25 +55,39 @@ def reduced_hessian_min_eig(problem, sol):
     return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
 
 
-# The issue asks for convergence of pinped's Newton solver from the straight-line guess at 51 and 101
-# nodes. Measured: it ends at a saddle point (J = 313.6 at 51 nodes) or, after leaving it, runs out of
-# iterations; IPOPT finds the minimum J = 69.8. Not met yet (issue 10). What holds and is tested: pinped
-# never reports a saddle as an optimum, IPOPT's point is a minimum, and Newton accepts that minimum.
+@pytest.mark.parametrize("nodes", [51, 101])
+def test_swingup_converges_from_the_straight_line(nodes):
+    """Issue 9: from the straight-line guess (solve's default) Newton converges, to a minimum (the
+    reduced Hessian, computed here densely and independently of the solver, is positive semidefinite)
+    and, when IPOPT is installed, to IPOPT's optimum from the same guess."""
+    from pinped import solve
+
+    problem = swingup.build(nodes)
+    sol = solve(problem, options=NewtonOptions(verbose=False, max_iter=150))
+    assert sol.converged, sol.status
+    assert sol.extra["saddle"] is False
+    assert reduced_hessian_min_eig(problem, sol) > -1e-8
+    assert convergence_order(sol.residual_history)[-1] >= 1.8
+    try:
+        import cyipopt  # noqa: F401
+    except ImportError:
+        return  # the optional IPOPT extra is absent: the comparison below needs it
+    ipopt = solve(problem, solver="ipopt")
+    assert ipopt.converged, ipopt.status
+    assert sol.objective == pytest.approx(ipopt.objective, rel=1e-6)
+    np.testing.assert_allclose(sol.q, ipopt.q, atol=1e-4)
 
 
-def test_swingup_newton_never_claims_a_saddle():
+def test_swingup_plain_method_stops_at_a_saddle_the_check_reports():
+    """Without globalization (the paper's step and |E|^2 line search) the straight-line start ends at
+    a stationary point that is a saddle; the inertia check at convergence says so."""
     from pinped import solve
 
     problem = swingup.build(51)
-    sol = solve(problem, options=NewtonOptions(verbose=False, max_iter=40))
-    if sol.converged:
-        eig = reduced_hessian_min_eig(problem, sol)
-        assert eig > -1e-8, f"a saddle reported as converged: eigenvalue {eig:.3e}, J = {sol.objective}"
-    else:
-        assert "saddle point" in sol.status or "maximum iterations" in sol.status, sol.status
-    full = solve(problem, options=NewtonOptions(verbose=False, max_iter=40, check_inertia=False))
-    eig = reduced_hessian_min_eig(problem, full)
-    assert full.converged and eig < 0  # without the check, the plain method stops at the saddle
+    plain = solve(problem, options=NewtonOptions(verbose=False, max_iter=60, globalization="none"))
+    assert not plain.converged and plain.status.startswith("saddle point"), plain.status
+    assert plain.extra["saddle"] is True
+    assert reduced_hessian_min_eig(problem, plain) < 0
 
 
 def test_swingup_ipopt_minimum_is_accepted_by_newton():

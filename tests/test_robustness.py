@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("cyipopt")  # the reference solutions come from IPOPT (the 'ipopt' extra)
 
 from click.testing import CliRunner  # noqa: E402
+from conftest import ROOT  # noqa: E402
 
 from pinped.bench import robustness as R  # noqa: E402
 from pinped.cli import main  # noqa: E402
@@ -49,45 +50,57 @@ def test_reaching_converges_quadratically_to_the_reference():
         assert r["convergence_order"] >= 1.8, (key, r["residual_tail"])
 
 
-def test_pendulum_saddle_check_leaves_a_saddle_the_plain_iteration_stops_at():
-    """From the coarse-grid guess the iteration without the saddle check converges to a stationary
-    point the suite flags as a saddle (a higher objective); with the check pinped leaves it and
-    reaches the reference optimum, as from the perturbed references."""
-    rows = _suite("pendulum-swingup", ("perturbed-1%", "perturbed-10%", "coarse-grid"),
-                  ("pinped", "pinped-no-saddle-check"))
-    for g in ("perturbed-1%", "perturbed-10%", "coarse-grid"):
+def test_pendulum_converges_where_the_plain_iteration_fails():
+    """From the straight line and the coarse grid, pinped reaches the reference optimum (a minimum,
+    quadratic finish), as from a perturbed reference; the paper's plain iteration from the straight
+    line does not (at 11 nodes its |E|^2 line search fails)."""
+    rows = _suite("pendulum-swingup", ("straight-line", "perturbed-10%", "coarse-grid"),
+                  ("pinped", "pinped-none"))
+    for g in ("straight-line", "perturbed-10%", "coarse-grid"):
         r = rows[(g, "pinped")]
         assert r["converged"] and _at_reference(r) and r["saddle"] is False, (g, r["status"], r["objective"])
         assert r["convergence_order"] >= 1.8, (g, r["residual_tail"])
-    plain, checked = rows[("coarse-grid", "pinped-no-saddle-check")], rows[("coarse-grid", "pinped")]
-    assert plain["converged"] and plain["saddle"] is True and not plain["same_optimum"]
-    assert plain["objective"] > checked["objective"] * (1 + 1e-3)
-    assert "escape=" in checked["steps"] and "escape=0" not in checked["steps"]
+    plain = rows[("straight-line", "pinped-none")]
+    assert not plain["converged"] and not plain["same_optimum"], plain["status"]
 
 
-def test_own_saddle_check_agrees_with_the_solver_check():
-    """The suite's dense QR check (used above the solver's dense-check size) counts the same
-    negative curvatures as the solver's SVD check at a saddle, and none at a minimum."""
+def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
+    """The solver's sparse saddle check (Sylvester inertia of an LDL^T of the Newton matrix, used at
+    every size) agrees with dense eigenvalues: at a saddle (q = v = u = 0 of a double-well cost, a
+    stationary point) the dense reduced Hessian has negative eigenvalues and the sparse check flags
+    it; at IPOPT's swing-up minimum neither; and the sparse inertia equals the dense eigenvalue count
+    of the same shifted matrix."""
+    import pinped
+    from pinped import goals
     from pinped.guess import straight_line_guess
-    from pinped.solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia
+    from pinped.solvers.linalg import DELTA_FLOOR, kkt_inertia
+    from pinped.solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia, saddle_check
     from pinped.transcription import Transcription
 
-    p = R.CASES["pendulum-swingup"].build(NODES)
-    nlp = Transcription(p)
-    saddle = R.run(p, nlp, straight_line_guess(p), "pinped-no-saddle-check", CAP_S)
-    minimum = R.run(p, nlp, straight_line_guess(p), "ipopt", CAP_S)
-    counts = []
-    for sol in (saddle, minimum):
-        assert sol.converged, sol.status
+    well = pinped.Problem(pinped.load_model(ROOT / "models" / "double_integrator.urdf"), 1.0, NODES)
+    well.add_torque("slider")
+    well.add_goal(goals.Custom(lambda n: (n.q("slider") ** 2 - 1) ** 2, name="double_well"))
+    well.add_goal(goals.Effort(), 0.01)
+    swing = R.CASES["pendulum-swingup"].build(NODES)
+    minimum = R.run(swing, Transcription(swing), straight_line_guess(swing), "ipopt", CAP_S)
+    assert minimum.converged, minimum.status
+    flags = []
+    for problem, X in ((well, None), (swing, np.concatenate([minimum.x, minimum.lam, minimum.lam_bounds]))):
+        nlp = Transcription(problem)
         S = _Saddle(nlp, NewtonOptions(r_z=0.0, r_u=1.0, verbose=False))
-        _, ev = S.evaluate(np.concatenate([sol.x, sol.lam, sol.lam_bounds]))
+        X = np.zeros(S.n + S.m + S.p) if X is None else X
+        E, ev = S.evaluate(X)
+        assert np.max(np.abs(E)) < 1e-8  # a stationary point
         P = S.primal_block(ev)
-        neg, _, wmin = reduced_hessian_inertia(S, ev, P)
-        w = R.dense_reduced_eigenvalues(S, ev, P)
-        assert w[0] == pytest.approx(wmin, rel=1e-6, abs=1e-9)
-        assert R.reduced_hessian_negative(nlp, sol) == neg
-        counts.append(neg)
-    assert counts[0] > 0 and counts[1] == 0
+        K = S.matrix(ev, P)
+        neg, _, _ = reduced_hessian_inertia(S, ev, P)
+        delta = DELTA_FLOOR * max(1.0, float(np.max(np.abs(P.diagonal()))))
+        w = np.linalg.eigvalsh(K.toarray() + np.diag(np.r_[np.full(S.n, delta), np.full(K.shape[0] - S.n, -1e-9)]))
+        assert kkt_inertia(K, S.n, delta) == (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
+        flag = saddle_check(S, ev, P)["saddle"]
+        assert flag == (neg > 0)
+        flags.append(flag)
+    assert flags == [True, False]
 
 
 def test_cli_writes_the_csv(tmp_path):

@@ -36,11 +36,9 @@ Columns of ``DIR/robustness.csv``: :data:`CSV_COLUMNS`. ``converged``: the solve
 (pinped: |E|_inf <= 1e-9 at a point that passed the saddle check when on; IPOPT: Solve_Succeeded).
 ``same_optimum``: a converged run whose objective is within 1e-6 relative of the best converged,
 non-saddle objective of that problem (over all runs and the reference solves). ``saddle``: the
-reduced Hessian (:func:`pinped.solvers.newton.reduced_hessian_inertia`, on the null space of the
-equality and active-bound Jacobian) has a negative eigenvalue at the final point; pinped's own
-``info["reduced_hessian_negative"]`` where it has one, else :func:`reduced_hessian_negative` at the
-final primal-dual point (IPOPT's runs, pinped's runs that stop at a saddle, and problems above the
-solver's dense-check size); empty for runs that did not stop at a stationary point. ``convergence_order``: the last of :func:`pinped.api.convergence_order` of the
+Newton matrix at the final point lacks the inertia of a minimum (reduced Hessian not positive
+definite; :func:`saddle_check`, the solver's own sparse check, for every solver's final point);
+empty for runs that did not stop at a stationary point. ``convergence_order``: the last of :func:`pinped.api.convergence_order` of the
 residual history (IPOPT's history is max(inf_pr, inf_du), not pinped's |E|), converged runs only;
 a last step that lands below 1e-11 is left out of it (rounding), so ``residual_tail`` (the last four
 residuals) shows finite termination, e.g. on the QPs, where the order is not defined.
@@ -246,13 +244,11 @@ def final_residual(nlp, sol):
     return newton_residual(nlp, sol.x, sol.lam, sol.lam_bounds)
 
 
-def reduced_hessian_negative(nlp, sol):
-    """Number of negative eigenvalues of the reduced Hessian Z^T P Z at the final primal-dual point
-    of ``sol`` (r_z = 0, r_u = 1; P the primal block of the Newton matrix, Z the null space of the
-    equality and active-bound Jacobian A). :func:`pinped.solvers.newton.reduced_hessian_inertia`
-    where it answers (dense, small problems), else the same test with Z from a pivoted dense QR of
-    A^T (cheaper than the SVD; :func:`dense_reduced_eigenvalues`). None when x is not finite."""
-    from ..solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia
+def saddle_check(nlp, sol):
+    """The solver's saddle check (:func:`pinped.solvers.newton.saddle_check`: inertia of the Newton
+    matrix from a sparse LDL^T, any size) at the final primal-dual point of ``sol`` (r_z = 0,
+    r_u = 1): True at a saddle, False at a minimum, None when x is not finite or the check failed."""
+    from ..solvers.newton import NewtonOptions, _Saddle, saddle_check as check
 
     X = np.concatenate([sol.x, sol.lam, sol.lam_bounds])
     if not np.all(np.isfinite(X)):
@@ -260,32 +256,8 @@ def reduced_hessian_negative(nlp, sol):
     S = _Saddle(nlp, NewtonOptions(r_z=0.0, r_u=1.0, verbose=False))
     with np.errstate(all="ignore"):
         _, ev = S.evaluate(X)
-        P = S.primal_block(ev)
-        neg = reduced_hessian_inertia(S, ev, P)[0]
-        if neg is None:
-            w = dense_reduced_eigenvalues(S, ev, P)
-            neg = int(np.sum(w < -1e-9 * max(1.0, float(np.max(np.abs(w), initial=1.0)))))
-    return int(neg)
-
-
-def dense_reduced_eigenvalues(S, ev, P):
-    """Eigenvalues (ascending) of Z^T P Z, Z an orthonormal basis of the null space of A = [J; B_A]
-    from the pivoted QR of A^T (rank: |R_ii| > 1e-12 |R_11|). Dense, O(n^2 m): meant for the few
-    thousand unknowns of the suite's larger problems."""
-    import scipy.linalg as sla
-    import scipy.sparse as sp
-
-    ka = S.bk[ev["active"]]
-    A = sp.vstack([ev["J"], sp.coo_matrix((np.ones(len(ka)), (np.arange(len(ka)), ka)),
-                                          shape=(len(ka), S.n))]).toarray()
-    if A.shape[0] == 0:
-        Z = np.eye(S.n)
-    else:
-        Q, R, _ = sla.qr(A.T, pivoting=True)
-        d = np.abs(np.diag(R))
-        Z = Q[:, int(np.sum(d > 1e-12 * d[0])):]
-    Hr = Z.T @ (P @ Z)
-    return np.linalg.eigvalsh(0.5 * (Hr + Hr.T))
+        out = check(S, ev, S.primal_block(ev))
+    return None if out["inertia"] is None else bool(out["saddle"])
 
 
 def row_of(case_name, problem, nlp, guess, solver, sol):
@@ -294,9 +266,9 @@ def row_of(case_name, problem, nlp, guess, solver, sol):
 
     saddle = ""
     if sol.converged or sol.status.startswith("saddle point"):  # a stationary point: minimum or saddle?
-        neg = sol.extra.get("reduced_hessian_negative")
-        neg = reduced_hessian_negative(nlp, sol) if neg is None else neg
-        saddle = "" if neg is None else bool(neg)
+        found = sol.extra.get("saddle")
+        found = saddle_check(nlp, sol) if found is None else found
+        saddle = "" if found is None else bool(found)
     orders = convergence_order(sol.residual_history) if sol.converged else None
     steps = sol.extra.get("steps")
     capped = (sol.status.startswith("interrupted") or sol.status.startswith("maximum iterations")

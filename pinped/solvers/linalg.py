@@ -70,20 +70,55 @@ class LinearSolver:
         return x[self.iperm]
 
 
-def symmetric_inertia(A):
-    """(n_positive, n_negative, n_zero) of a symmetric sparse matrix and its factorization.
+#: smallest primal shift of :func:`kkt_inertia`, relative to the largest diagonal entry: reduced-
+#: Hessian eigenvalues above -DELTA_FLOOR * scale count as non-negative. Below ~1e-9 the diagonal-
+#: pivot factorization of the muscle-pedaling matrix broke down or miscounted (checked against dense
+#: eigenvalues along solver runs, tools-free probe of session 2).
+DELTA_FLOOR = 1e-8
 
-    SuperLU with diagonal pivoting in symmetric mode gives P A P^T = L U with U = D L^T, so by
-    Sylvester's law the signs of diag(U) are the inertia of A (checked: perm_r == perm_c). Raises
-    SingularMatrix when the factorization breaks down (a zero pivot)."""
-    A = sp.csc_matrix(A)
+
+def _ruiz(M, sweeps=5):
+    """Symmetric Ruiz equilibration D M D (every row's largest |entry| near 1); a congruence, so
+    the inertia is unchanged, and the diagonal-pivot factorization grows far less."""
+    M = sp.csc_matrix(M)
+    for _ in range(sweeps):
+        r = np.sqrt(np.asarray(abs(M).max(axis=0).todense()).ravel())
+        r[r == 0] = 1.0
+        Dm = sp.diags(1.0 / r)
+        M = (Dm @ M @ Dm).tocsc()
+    return M
+
+
+def kkt_inertia(K, n, delta=0.0, eps=1e-9):
+    """Inertia (positive, negative, zero) of the saddle-point matrix K + diag(delta I_n, -eps I_rest).
+
+    Sylvester's law of inertia on an LDL^T factorization: SuperLU in symmetric mode with diagonal
+    pivoting only (``diag_pivot_thresh=0``) gives P K P^T = L U with U = D L^T when every pivot is
+    diagonal (checked: perm_r == perm_c), so the signs of diag(U) are the inertia. scipy has no
+    symmetric-indefinite sparse factorization with inertia (MUMPS and MA57 do; no wheel of them runs
+    with numpy 2 here), so this one is used to *count* only; without 2x2 pivots it can be inaccurate
+    as a solver, and the Newton step is solved with the pivoted LU of :class:`LinearSolver`. ``eps``
+    keeps every diagonal entry of the dual block nonzero (a rank-deficient constraint Jacobian then
+    counts as negative, as for a minimum); ``delta`` (>= a tiny floor, for the same reason) shifts the
+    primal block. Raises SingularMatrix when the factorization leaves symmetric mode or breaks down.
+    Matrix order: the n primal unknowns first."""
+    N = K.shape[0]
+    scale = max(1.0, float(np.max(np.abs(K.diagonal()), initial=0.0)))
+    shift = np.concatenate([np.full(n, max(delta, DELTA_FLOOR * scale)), np.full(N - n, -eps)])
+    C = sp.coo_matrix(K)
+    M = sp.csc_matrix((np.concatenate([C.data, shift]),
+                       (np.concatenate([C.row, np.arange(N)]), np.concatenate([C.col, np.arange(N)]))),
+                      shape=K.shape)
+    M = _ruiz(M)
     try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        lu = spla.splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
     except RuntimeError as e:
         raise SingularMatrix(str(e)) from None
     if not np.array_equal(lu.perm_r, lu.perm_c):
         raise SingularMatrix("SuperLU left symmetric mode; inertia unknown")
     d = lu.U.diagonal()
-    tiny = 1e-14 * max(np.max(np.abs(d), initial=0.0), 1.0)
-    return (int(np.sum(d > tiny)), int(np.sum(d < -tiny)), int(np.sum(np.abs(d) <= tiny))), lu
+    if not np.all(np.isfinite(d)):
+        raise SingularMatrix("non-finite pivot")
+    tiny = 1e-300
+    return int(np.sum(d > tiny)), int(np.sum(d < -tiny)), int(np.sum(np.abs(d) <= tiny))

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import LinearSolver, SingularMatrix, symmetric_inertia
+from .linalg import DELTA_FLOOR, LinearSolver, SingularMatrix, kkt_inertia
 
 
 @dataclass
@@ -43,8 +43,9 @@ class NewtonOptions:
     linear_solver: ``"splu"`` or ``"banded"`` for the Newton system.
     armijo: sufficient-decrease constant; min_step: smallest step of the |E|^2 line search before
     the globalization takes over (the plain method fails below 1e-8).
-    check_inertia: at convergence, check that the point is a minimum (not a saddle) and leave it
-    along a direction of negative curvature if not (up to ``max_escapes`` times).
+    check_inertia: at convergence, check the inertia of the Newton matrix (a minimum, not a saddle;
+    sparse, any size) and, with ``globalization="al"``, leave a saddle along a direction of negative
+    curvature (up to ``max_escapes`` times, up to DENSE_ESCAPE_MAX primal unknowns).
     """
 
     tol: float = 1e-9
@@ -151,35 +152,43 @@ class _Saddle:
         return sp.bmat([[H, J.T, B.T], [J, None, None], [B, None, sp.eye(p)]], format="csr")
 
 
-#: largest primal size whose reduced Hessian is checked (dense null space + eigenvalues)
-DENSE_INERTIA_MAX = 600
+#: largest primal size for which a saddle point is left along its most negative curvature (dense
+#: null space + eigenvalues); larger saddles are detected (sparse inertia) and reported, not left
+DENSE_ESCAPE_MAX = 600
+
+
+def kkt_correct(S, K, delta):
+    """True when K + diag(delta I_n, -eps I) has the inertia of a minimum: n positive and m + p
+    negative eigenvalues (:func:`~pinped.solvers.linalg.kkt_inertia`; a failed factorization counts
+    as wrong inertia). Equivalent to a positive definite reduced Hessian when the active constraint
+    Jacobian has full row rank."""
+    try:
+        pos, neg, zero = kkt_inertia(K, S.n, delta)
+    except SingularMatrix:
+        return False
+    return neg == K.shape[0] - S.n and zero == 0
 
 
 def reduced_hessian_inertia(S, ev, P):
-    """Number of non-positive eigenvalues of the reduced Hessian Z^T P Z (Z: null space of the
-    equality and active-bound Jacobian), and a matrix whose negative curvature shows a saddle.
+    """(number of negative eigenvalues of the reduced Hessian Z^T P Z, smallest eigenvalue, escape
+    matrix): Z is the null space of the equality and active-bound Jacobian, from a dense SVD, so
+    only for n <= DENSE_ESCAPE_MAX (None, nan, P above). The escape matrix Z diag(w) Z^T has the
+    same negative-curvature directions as the reduced Hessian."""
+    if S.n > DENSE_ESCAPE_MAX:
+        return None, float("nan"), P
+    import scipy.linalg as sla
 
-    Up to DENSE_INERTIA_MAX unknowns: Z from a dense SVD, exact eigenvalues. Larger problems are not
-    checked (None): Debreu's lemma (P + rho A^T A positive definite for rho large enough, inertia
-    from a symmetric-mode sparse LU) was tried and gave false saddles on simplified pedaling at 301
-    nodes (rho = 1e3 x scale too small there, larger rho drowns the small curvatures in rounding)."""
-    J = ev["J"]
     ka = S.bk[ev["active"]]
     Bt = sp.coo_matrix((np.ones(len(ka)), (np.arange(len(ka)), ka)), shape=(len(ka), S.n))
-    A = sp.vstack([J, Bt]).tocsr()
-    if S.n <= DENSE_INERTIA_MAX:
-        import scipy.linalg as sla
-
-        Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(S.n)
-        if Z.shape[1] == 0:
-            return 0, P, 0.0
-        Hr = Z.T @ (P @ Z)
-        w, V = np.linalg.eigh(0.5 * (Hr + Hr.T))
-        scale = max(1.0, float(np.max(np.abs(w), initial=1.0)))
-        neg = int(np.sum(w < -1e-9 * scale))
-        # a matrix with the same negative-curvature direction, for the escape step
-        return neg, (sp.csr_matrix(Z @ np.diag(w) @ Z.T) if neg else P), float(w[0])
-    return None, P, float("nan")
+    A = sp.vstack([ev["J"], Bt]).tocsr()
+    Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(S.n)
+    if Z.shape[1] == 0:
+        return 0, 0.0, P
+    Hr = Z.T @ (P @ Z)
+    w, _ = np.linalg.eigh(0.5 * (Hr + Hr.T))
+    scale = max(1.0, float(np.max(np.abs(w), initial=1.0)))
+    neg = int(np.sum(w < -1e-9 * scale))
+    return neg, float(w[0]), (sp.csr_matrix(Z @ np.diag(w) @ Z.T) if neg else P)
 
 
 def negative_curvature_direction(M):
@@ -188,31 +197,39 @@ def negative_curvature_direction(M):
     return V[:, 0]
 
 
+def _scale(P):
+    """Size of the primal block (largest |diagonal|, at least 1): the unit of the shifts delta."""
+    return max(1.0, float(np.max(np.abs(P.diagonal()), initial=0.0)))
+
+
 def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | None = None,
                  callback=None, should_stop=None) -> SolverResult:
     """Run the generalized Newton iteration from x0 (multipliers default to 0).
 
     Globalization (``options.globalization == "al"``), chosen from measurements on the robustness
-    suite (docs/method.md):
+    suite (docs/robustness.md, docs/method.md):
 
-    1. *Paper step first.* The full Newton step on E (eq. 20-22) with the line search on
-       phi = |E|^2/2 (eq. 23-24), backtracking down to ``min_step``: from good guesses this is the
-       whole method, and its quadratic finish is untouched.
-    2. *Inertia correction, inertia-free,* when that line search fails. The Newton matrix should have
-       the inertia of a minimum (reduced Hessian positive definite). Without a symmetric-indefinite
-       sparse factorization that reports inertia (scipy has none), the curvature test of Chiang &
-       Zavala (2016) is used: the primal step must satisfy dx.P dx >= 1e-8 scale |dx|^2; while it
-       fails, delta I is added to the primal block (delta = 1e-6 scale, x10).
-    3. *Merit step* with that direction: an Armijo line search
-       on the penalty merit f + rho/2 (|c|^2 + |bound violation|^2), rho raised until the direction
-       is a descent direction (|E|^2 alone cannot tell a minimum from a saddle or a maximum; a merit
-       that is minimized can).
-    4. *Saddle check* at convergence (``check_inertia``): the reduced Hessian must be positive
-       definite. At a saddle, leave along the direction of most negative curvature (the sign that
-       lowers the merit), then take merit steps regularized by delta >= 2|lambda_min| (with it the
-       saddle repels; plain Newton is attracted by a saddle as much as by a minimum) until, checked
-       every 5 steps, the reduced Hessian is positive definite at the current point; then plain
-       Newton again. Up to ``max_escapes``; a run that still ends at a saddle reports
+    1. *Inertia correction* (as IPOPT's, Waechter & Biegler 2006, sec. 3.1). The Newton matrix must
+       have the inertia of a minimum, n positive and m + p negative eigenvalues (reduced Hessian
+       positive definite); |E|^2 alone cannot tell a minimum from a saddle or a maximum. The inertia
+       is counted from a sparse LDL^T (:func:`~pinped.solvers.linalg.kkt_inertia`); while it is
+       wrong, delta I is added to the primal block (delta from a third of the last one, or 1e-4 x
+       scale, grown x8, x100 the first time). Skipped in the *local phase* (the previous step was a
+       full paper step that cut |E|_inf tenfold), so the quadratic finish is the paper's.
+    2. *Paper step* when no correction was needed: the Newton step on E (eq. 20-22) with the line
+       search on phi = |E|^2/2 (eq. 23-24), backtracking down to ``min_step``. From good guesses this
+       is the whole method.
+    3. *Merit step* for a corrected direction, or when the phi search fails: an Armijo line search
+       along the direction on the augmented Lagrangian (eq. 14) at the multipliers the full step
+       reaches, its penalty rho raised until the direction descends (:func:`_merit_step`). Measured
+       on the double-pendulum swing-up from the straight line: phi steps along corrected directions,
+       a quadratic-penalty merit, and an l1 merit each stalled at 101 nodes; this combination converged
+       at 21, 51 and 101 (docs/robustness.md).
+    4. *Saddle check* at convergence (``check_inertia``): the inertia of the Newton matrix at the
+       final point (sparse, any size). At a saddle of up to DENSE_ESCAPE_MAX primal unknowns, leave
+       along the direction of most negative curvature (the sign that lowers the merit), with the
+       shift delta >= 2|lambda_min| kept on every step (it makes the saddle repel) and halved after
+       each full step; up to ``max_escapes``. A run that ends at a saddle reports
        ``converged = False`` with status "saddle point ...".
 
     ``callback(record)`` is called after every iteration with the history record (dict: iter, E_inf,
@@ -237,13 +254,11 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     n = S.n
     I = sp.identity(n, format="csc")
 
-    def done(converged, status, k, ev=None, inertia=None):
-        """``inertia``: (negative count, smallest eigenvalue) already computed at this point."""
+    def done(converged, status, k, saddle_check=None):
+        """``saddle_check``: dict of the inertia check at this point, stored in info."""
         x, lz, lu = S.split(X)
-        if converged and ev is not None and o.check_inertia:
-            neg, wmin = inertia or reduced_hessian_inertia(S, ev, S.primal_block(ev))[::2]
-            info["reduced_hessian_negative"] = neg
-            info["reduced_hessian_min_eig"] = wmin
+        if saddle_check:
+            info.update(saddle_check)
         return SolverResult(x.copy(), lz.copy(), lu.copy(), converged, status, k, history,
                             time.perf_counter() - t0, info)
 
@@ -256,8 +271,9 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
 
     E, ev = S.evaluate(X)
     escapes = 0
-    guarded, delta_floor = 0, 0.0  # merit steps left before the next convexity check; saddle-repelling delta
-    rho = 1.0
+    delta_last, delta_floor = 0.0, 0.0  # last inertia shift; saddle-repelling shift after an escape
+    local = False  # the previous step was a full paper step that cut |E| tenfold
+    rho = 1.0  # penalty of the merit
     min_step = 1e-8 if o.globalization == "none" else o.min_step
     for k in range(o.max_iter + 1):
         e_inf = float(np.max(np.abs(E), initial=0.0))
@@ -267,41 +283,50 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         if not np.isfinite(phi):
             return done(False, f"non-finite values at iteration {k}", k)
         if e_inf <= o.tol:
-            inertia = None
-            if o.globalization == "al" and o.check_inertia and k < o.max_iter:
-                neg, M, wmin = reduced_hessian_inertia(S, ev, S.primal_block(ev))
-                if neg and escapes < o.max_escapes:  # a saddle point: leave it along negative curvature
-                    X, E, ev, alpha = _escape(S, X, M)
-                    escapes += 1
-                    info["steps"]["escape"] += 1
-                    guarded, delta_floor = 5, max(2.0 * abs(wmin), 4.0 * delta_floor)
-                    record(k + 1, E, 0.5 * float(E @ E), alpha, "escape")
-                    continue
-                if neg:
-                    return done(False, f"saddle point at iteration {k}: the reduced Hessian has {neg} negative "
-                                       f"eigenvalue(s) (smallest {wmin:.3e}) after {escapes} escape(s)", k)
-                inertia = (neg, wmin)
-            return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k, ev,
-                        inertia)
+            if not o.check_inertia:
+                return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k)
+            P = S.primal_block(ev)
+            check = saddle_check(S, ev, P)
+            if (check["saddle"] and o.globalization == "al" and escapes < o.max_escapes and k < o.max_iter
+                    and n <= DENSE_ESCAPE_MAX):
+                _, wmin, M = reduced_hessian_inertia(S, ev, P)
+                X, E, ev, alpha = _escape(S, X, M)
+                escapes += 1
+                info["steps"]["escape"] += 1
+                delta_floor = max(2.0 * abs(wmin), 4.0 * delta_floor)
+                local = False
+                record(k + 1, E, 0.5 * float(E @ E), alpha, "escape")
+                continue
+            if check["saddle"]:
+                return done(False, f"saddle point at iteration {k}: the Newton matrix has inertia "
+                                   f"{check['inertia']}, not ({n}, {len(X) - n}, 0) (after {escapes} "
+                                   "escape(s))", k, check)
+            return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k,
+                        check)
         if k == o.max_iter:
             return done(False, f"maximum iterations ({o.max_iter}) reached with |E|_inf = {e_inf:.2e}", k)
         if should_stop and should_stop():
             return done(False, f"interrupted at iteration {k} with |E|_inf = {e_inf:.2e}", k)
         P = S.primal_block(ev)
-        if guarded == 0 and delta_floor:  # left a saddle: is the current point in a convex region?
-            neg, _, _ = reduced_hessian_inertia(S, ev, P)
-            guarded, delta_floor = (0, 0.0) if neg == 0 else (5, delta_floor)
-        # the paper's step: full Newton on E, line search on phi = |E|^2/2
-        d = None
-        if not guarded:
-            try:
-                d = lin.solve(S.matrix(ev, P), -E)
-            except SingularMatrix as err:
-                if o.globalization == "none":
-                    return done(False, f"singular Newton matrix at iteration {k + 1} ({err})", k)
+        K = S.matrix(ev, P)
+        delta = 0.0
+        if o.globalization == "al" and not local:
+            delta = _inertia_shift(S, K, _scale(P), delta_last, delta_floor)
+            if delta is None:
+                return done(False, f"singular Newton matrix at iteration {k + 1} (no inertia correction "
+                                   "worked)", k)
+            if delta > delta_floor:
+                delta_last = delta
+            if delta:
+                info["steps"]["corrected"] += 1
+        try:
+            d = lin.solve(S.matrix(ev, P + delta * I) if delta else K, -E)
+        except SingularMatrix as err:
+            return done(False, f"singular Newton matrix at iteration {k + 1} ({err})", k)
+        # the paper's line search on phi = |E|^2/2
         alpha = 1.0
         Xt = None
-        while d is not None and alpha >= min_step:
+        while alpha >= min_step and not delta:  # a corrected direction goes to the merit search
             Xt = X + alpha * d
             Et, evt = S.evaluate(Xt)
             phit = 0.5 * float(Et @ Et)
@@ -310,68 +335,95 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             alpha *= 0.5
             Xt = None
         if Xt is not None:
+            local = alpha == 1.0 and not delta and float(np.max(np.abs(Et))) <= 0.1 * e_inf
             X, E, ev = Xt, Et, evt
             info["steps"]["newton"] += 1
-            record(k + 1, E, phit, alpha, "newton")
+            delta_floor = 0.5 * delta_floor if alpha == 1.0 and delta_floor > 1e-8 else (
+                delta_floor if alpha < 1.0 else 0.0)
+            record(k + 1, E, phit, alpha, "newton", delta)
             continue
         if o.globalization == "none":
             return done(False, f"line search failed at iteration {k + 1} (phi = {phi:.3e})", k)
-        # globalized step: inertia-free curvature test and correction, then the merit line search;
-        # after a saddle, delta >= 2|lambda_min| makes it a repelling point of the iteration
-        delta = delta_floor if guarded else 0.0
-        scale = max(1e-8, float(np.max(np.abs(P.diagonal()), initial=1.0)))
-        for _ in range(30):
-            Pd = P + delta * I if delta else P
-            try:
-                d = lin.solve(S.matrix(ev, Pd), -E)
-            except SingularMatrix:
-                d = None
-            # Chiang & Zavala (2016): the primal step must see positive curvature
-            if d is not None and float(d[:n] @ (Pd @ d[:n])) >= 1e-8 * scale * float(d[:n] @ d[:n]):
-                break
-            delta = 1e-6 * scale if delta == 0.0 else 10.0 * delta
-        else:
-            return done(False, f"singular Newton matrix at iteration {k + 1} (no inertia correction worked)", k)
-        if delta:
-            info["steps"]["corrected"] += 1
+        local = False
         step = _merit_step(S, X, ev, E, d, rho, o)
         if step is None:
             return done(False, f"line search failed at iteration {k + 1} (merit step, phi = {phi:.3e})", k)
         X, alpha, rho = step
         E, ev = S.evaluate(X)
-        guarded = max(guarded - 1, 0)
+        if alpha == 1.0:
+            delta_floor = 0.5 * delta_floor if delta_floor > 1e-8 else 0.0
         info["steps"]["merit"] += 1
         record(k + 1, E, 0.5 * float(E @ E), alpha, "merit", delta)
     raise AssertionError("unreachable")
 
 
+def _inertia_shift(S, K, scale, delta_last, delta_floor, max_trials=40):
+    """Smallest tried shift delta >= delta_floor with which K + delta I_n has the inertia of a
+    minimum (IPOPT's rule: try delta_floor (0 by default), then delta_last/3 or 1e-4 scale, then x8
+    (x100 when there is no last shift)); None if none of max_trials worked."""
+    if kkt_correct(S, K, delta_floor):
+        return delta_floor
+    delta = max(delta_last / 3.0, delta_floor, DELTA_FLOOR * scale) if delta_last else max(1e-4 * scale, delta_floor)
+    grow = 8.0 if delta_last else 100.0
+    for _ in range(max_trials):
+        if kkt_correct(S, K, delta):
+            return delta
+        delta *= grow
+    return None
+
+
+def saddle_check(S, ev, P):
+    """Inertia of the Newton matrix at a stationary point (sparse LDL^T, any size): a saddle when
+    the shifted matrix K + DELTA_FLOOR scale I_n has more than m + p negative eigenvalues."""
+    K = S.matrix(ev, P)
+    for shift in (DELTA_FLOOR, 100 * DELTA_FLOOR):
+        try:
+            inertia = kkt_inertia(K, S.n, shift * _scale(P))
+            break
+        except SingularMatrix:
+            inertia = None
+    if inertia is None:
+        return dict(inertia=None, saddle=False, inertia_status="factorization failed: not checked")
+    return dict(inertia=inertia, saddle=inertia[1] > K.shape[0] - S.n,
+                inertia_status="checked (sparse LDL^T inertia)")
+
+
 def _merit_step(S, X, ev, E, d, rho, o):
-    """Armijo line search along the primal part of the Newton direction d on the penalty merit
-    M(x) = f + rho/2 (|c|^2 + |min(0, G)|^2), bounded below when f is (multiplier-free, so a wild
-    multiplier estimate cannot make it decrease along a diverging path); rho is raised until dx is a
-    descent direction. The multipliers move with the same step. Returns (X, alpha, rho) or None."""
-    n = S.n
+    """Armijo line search along the Newton direction d on the augmented Lagrangian
+    M(x) = f + lam.c + rho/2 |c|^2 + (|min(0, lu + r_u G)|^2 - |lu|^2)/(2 r_u)   (eq. 14)
+    at the multipliers the full step reaches (lam, lu fixed during the search), rho raised until dx is a
+    descent direction; where it is not (feasible, no curvature) a steepest-descent step on M. The
+    multipliers move with the same step. Returns (X, alpha, rho) or None."""
+    n, m = S.n, S.m
     x = X[:n]
     dx = d[:n]
     nlp = S.nlp
     c = ev["c"]
-    Gm = np.minimum(0.0, ev["G"])
-    g = nlp.gradient(x)
-    viol = float(c @ c + Gm @ Gm)
+    lam = X[n:n + m] + d[n:n + m] + S.rz * c
+    lu = X[n + m:] + d[n + m:]
+    r = o.r_u
+
+    def parts(xx):
+        cc = nlp.constraints(xx)
+        GG = S.bs * (xx[S.bk] - S.bb)
+        return cc, GG, np.minimum(0.0, lu + r * GG)
+
+    cc, GG, sh = parts(x)
+    g = nlp.gradient(x) + ev["J"].T @ lam
+    np.add.at(g, S.bk, sh * S.bs)
     base = float(g @ dx)
-    # d/dalpha of rho/2 |c|^2 is -rho |c|^2 (J dx = -c); of the bound term about -rho |G_viol|^2
-    if viol > 0:
+    viol = float(c @ c)
+    if viol > 0:  # d/dalpha of rho/2 |c|^2 is -rho |c|^2 (J dx = -c)
         rho = max(rho, 2.0 * max(base, 0.0) / viol + 1.0)
     slope = base - rho * viol
-    if slope >= 0:  # no descent along the Newton direction (feasible, no curvature): gradient step
+    if slope >= 0:
         d = np.concatenate([-g, np.zeros(len(d) - n)])
         dx = d[:n]
         slope = -float(g @ g)
 
     def merit(xx):
-        cc = nlp.constraints(xx)
-        GG = np.minimum(0.0, S.bs * (xx[S.bk] - S.bb))
-        return nlp.objective(xx) + 0.5 * rho * float(cc @ cc + GG @ GG)
+        cc, GG, sh = parts(xx)
+        return nlp.objective(xx) + lam @ cc + 0.5 * rho * float(cc @ cc) + float(sh @ sh - lu @ lu) / (2 * r)
 
     m0 = merit(x)
     alpha = 1.0
