@@ -115,7 +115,9 @@ def profile_newton(nlp, x0, tol, max_iter, top=25, lam0=None, lamb0=None) -> str
 
     col, nwt = "transcription/collocation.py", "solvers/newton.py"
     cb = {c: cum(col, c) for c in CALLBACKS}
-    lin = cum("solvers/linalg.py", "solve")
+    la = "solvers/linalg.py"
+    lin = cum(la, "solve") + cum(la, "factor") - within(la, "factor", la, "solve")
+    inertia = cum(la, "kkt_inertia")
     assembly = (cum(nwt, "primal_block") - within(col, "hessian", nwt, "primal_block")
                 + cum(nwt, "matrix") - within(nwt, "primal_block", nwt, "matrix"))
     e_eval = cum(nwt, "evaluate") - sum(within(col, c, nwt, "evaluate") for c in ("constraints", "jacobian", "gradient"))
@@ -125,6 +127,7 @@ def profile_newton(nlp, x0, tol, max_iter, top=25, lam0=None, lamb0=None) -> str
              "where the time goes (cumulative seconds, share of the profiled solve):"]
     parts = [(f"NLP callback {c}", cb[c]) for c in CALLBACKS] + [
         ("Newton linear solve (RCM permutation + SuperLU factor/solve)", lin),
+        ("inertia counts (linalg.kkt_inertia: symmetric-mode SuperLU)", inertia),
         ("Newton matrix assembly (scipy.sparse; primal block and saddle matrix)", assembly),
         ("E evaluation outside the callbacks", e_eval)]
     parts.append(("rest (line search bookkeeping, set-up)", total - sum(p[1] for p in parts)))
