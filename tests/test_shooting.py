@@ -115,6 +115,10 @@ def test_unsupported_problems_are_refused_with_a_problem_error():
     del p.initial_values["v:crank"]
     with pytest.raises(ProblemError, match="initial values of v:crank"):
         Shooting(p)
+    p = simple_pedaling(nodes=5)
+    p.add_load("crank", lambda node: -2.0 * node.v("crank"), name="brake")
+    with pytest.raises(ProblemError, match=r"does not apply loads \(brake\)"):
+        Shooting(p)
 
 
 def test_bench_scaling_quick_writes_a_wellformed_csv(tmp_path):

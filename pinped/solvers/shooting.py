@@ -97,6 +97,9 @@ def _check_supported(problem):
         raise ProblemError(f"{where}: the shooting baseline supports torque-driven problems only (no muscles)")
     if problem.final_values or problem.periodic_offsets:
         raise ProblemError(f"{where}: the shooting baseline cannot impose final or periodicity conditions")
+    if problem.loads:
+        raise ProblemError(f"{where}: the shooting baseline does not apply loads "
+                           f"({', '.join(ld.name for ld in problem.loads)}); use the collocation solvers")
     lay = problem.layout
     state_bounds = [nm for nm in problem.bounds if not nm.startswith("u:")]
     if state_bounds:
