@@ -1,5 +1,7 @@
 """``pinped bench solvers``: pinped's Newton solver and IPOPT on the same NLP, in the same process,
 from the same initial guess, with comparable stopping tolerances (see :mod:`pinped.solvers.ipopt`).
+The guess is the registry entry's (an array, or a Solution whose x is used); the multipliers start
+at each solver's default, or (``multipliers="guess"``) at the Solution's for both solvers.
 
 Runs, for a registry problem: ``pinped`` (Newton, |E|_inf <= tol), ``ipopt`` (tol,
 constr_viol_tol, dual_inf_tol and compl_inf_tol all = tol) and ``ipopt-strict`` (the same with
@@ -11,7 +13,7 @@ bounds, z ~ 0, escape it: the column E_inf_pinped is pinped's |E|_inf at each fi
 Each solver runs ``repeat`` times, the runs interleaved; wall_s is the fastest run (cpu_s: the
 process CPU time of that run, less sensitive to other load on the machine). The time inside the
 shared NLP callbacks is measured apart from each solver's own time (linear algebra, assembly,
-line search). Writes DIR/solvers.csv and DIR/profile_pinped.txt (cProfile of one more pinped run).
+line search) by :class:`pinped.solvers.ipopt.TimedNLP`. Writes DIR/solvers.csv and DIR/profile_pinped.txt (cProfile of one more pinped run).
 """
 from __future__ import annotations
 
