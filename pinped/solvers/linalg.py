@@ -3,7 +3,7 @@ sparse LU (SuperLU). Both from scipy."""
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg import lapack
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -48,26 +48,41 @@ class LinearSolver:
         self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[self.perm][:, self.perm])
 
     def solve(self, K, r):
+        """d with K d = r."""
+        return self.factor(K)(r)
+
+    def factor(self, K):
+        """Factorize K once; returns solve(r) -> d with K d = r (for several right-hand sides)."""
         Kp = sp.csr_matrix(K)[self.perm][:, self.perm]
-        rp = r[self.perm]
         if self.method == "splu":
             try:
                 lu = spla.splu(Kp.tocsc(), permc_spec="COLAMD")
             except RuntimeError as e:
                 raise SingularMatrix(str(e)) from None
-            x = lu.solve(rp)
+            solve_p = lu.solve
         else:
+            # LAPACK's banded LU (dgbtrf), kept for the solves (dgbtrs); storage with lo extra rows
             C = Kp.tocoo()
             lo, up = bandwidth(C)
-            ab = np.zeros((lo + up + 1, Kp.shape[0]))
-            np.add.at(ab, (up + C.row - C.col, C.col), C.data)
-            try:
-                x = sla.solve_banded((lo, up), ab, rp, check_finite=False)
-            except (np.linalg.LinAlgError, ValueError) as e:
-                raise SingularMatrix(str(e)) from None
-        if not np.all(np.isfinite(x)):
-            raise SingularMatrix("non-finite solution of the Newton system")
-        return x[self.iperm]
+            ab = np.zeros((2 * lo + up + 1, Kp.shape[0]))
+            np.add.at(ab, (lo + up + C.row - C.col, C.col), C.data)
+            lub, piv, info = lapack.dgbtrf(ab, lo, up)
+            if info != 0:
+                raise SingularMatrix(f"banded LU: LAPACK dgbtrf info {info}")
+
+            def solve_p(rp):
+                x, info = lapack.dgbtrs(lub, lo, up, rp, piv)
+                if info != 0:
+                    raise SingularMatrix(f"banded LU: LAPACK dgbtrs info {info}")
+                return x
+
+        def solve(r):
+            x = solve_p(r[self.perm])
+            if not np.all(np.isfinite(x)):
+                raise SingularMatrix("non-finite solution of the Newton system")
+            return x[self.iperm]
+
+        return solve
 
 
 #: smallest primal shift of :func:`kkt_inertia`, relative to the largest diagonal entry: reduced-
@@ -110,13 +125,18 @@ def kkt_inertia(K, n, delta=0.0, eps=1e-9):
                        (np.concatenate([C.row, np.arange(N)]), np.concatenate([C.col, np.arange(N)]))),
                       shape=K.shape)
     M = _ruiz(M)
-    try:
-        lu = spla.splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options=dict(SymmetricMode=True))
-    except RuntimeError as e:
-        raise SingularMatrix(str(e)) from None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        raise SingularMatrix("SuperLU left symmetric mode; inertia unknown")
+    why = ""
+    for ordering in ("MMD_AT_PLUS_A", "COLAMD"):  # a breakdown in one ordering: try the other
+        try:
+            lu = spla.splu(M, permc_spec=ordering, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+        except RuntimeError as e:
+            why = str(e)
+            continue
+        if np.array_equal(lu.perm_r, lu.perm_c):
+            break
+        why = "SuperLU left symmetric mode; inertia unknown"
+    else:
+        raise SingularMatrix(why)
     d = lu.U.diagonal()
     if not np.all(np.isfinite(d)):
         raise SingularMatrix("non-finite pivot")

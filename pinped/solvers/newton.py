@@ -87,6 +87,7 @@ class _Saddle:
     def __init__(self, nlp, opts: NewtonOptions):
         self.nlp, self.o = nlp, opts
         self.rz = opts.r_z
+        self.ru = opts.r_u
         self.n, self.m = nlp.n, nlp.m
         self.bk, self.bs, self.bb = nlp.bound_rows()
         self.p = len(self.bk)
@@ -104,11 +105,11 @@ class _Saddle:
         J = sp.csr_matrix((Jv, (nlp.jac_rows, nlp.jac_cols)), shape=(self.m, self.n))
         mu = lz + self.rz * c
         G = self.bs * (x[self.bk] - self.bb)
-        shifted = lu + o.r_u * G
+        shifted = lu + self.ru * G
         active = shifted < 0
         Ex = nlp.gradient(x) + J.T @ mu
         np.add.at(Ex, self.bk, np.where(active, shifted, 0.0) * self.bs)
-        Elu = np.where(active, G, -lu / o.r_u)
+        Elu = np.where(active, G, -lu / self.ru)
         E = np.concatenate([Ex, c, Elu])
         return E, dict(x=x, c=c, J=J, mu=mu, active=active, G=G)
 
@@ -117,7 +118,7 @@ class _Saddle:
         x, lz, lu = self.split(X)
         c = self.nlp.constraints(x)
         G = self.bs * (x[self.bk] - self.bb)
-        r = self.o.r_u
+        r = self.ru
         return (self.nlp.objective(x) + lz @ c + 0.5 * self.rz * (c @ c)
                 + (np.sum(np.minimum(0.0, lu + r * G) ** 2) - lu @ lu) / (2 * r))
 
@@ -131,16 +132,19 @@ class _Saddle:
         if self.rz:
             H = H + self.rz * (J.T @ J)
         ka = self.bk[ev["active"]]
-        return (H + sp.coo_matrix((o.r_u * np.ones(len(ka)), (ka, ka)), shape=(n, n))).tocsc()
+        return (H + sp.coo_matrix((self.ru * np.ones(len(ka)), (ka, ka)), shape=(n, n))).tocsc()
 
-    def matrix(self, ev, P=None):
-        """The Newton matrix (eq. 19) from the primal block P."""
-        o, n, p = self.o, self.n, self.p
+    def matrix(self, ev, P=None, dual_shift=0.0):
+        """The Newton matrix (eq. 19) from the primal block P; ``dual_shift`` > 0 puts -dual_shift on
+        the diagonal of the multiplier rows (IPOPT's delta_c, for a rank-deficient constraint
+        Jacobian)."""
+        n, m, p = self.n, self.m, self.p
         P = self.primal_block(ev) if P is None else P
         act = ev["active"]
         B = sp.coo_matrix((np.where(act, self.bs, 0.0), (np.arange(p), self.bk)), shape=(p, n))
-        D = sp.diags(np.where(act, 0.0, -1.0 / o.r_u))
-        return sp.bmat([[P, ev["J"].T, B.T], [ev["J"], None, None], [B, None, D]], format="csc")
+        D = sp.diags(np.where(act, 0.0, -1.0 / self.ru) - dual_shift)
+        C = sp.diags(np.full(m, -dual_shift)) if dual_shift else None
+        return sp.bmat([[P, ev["J"].T, B.T], [ev["J"], C, None], [B, None, D]], format="csc")
 
     def pattern(self):
         """Structural pattern of the Newton matrix with every bound active (for RCM)."""
@@ -197,6 +201,38 @@ def negative_curvature_direction(M):
     return V[:, 0]
 
 
+#: r_u / options.r_u after each stall (cyclic); measured on simplified pedaling from poor guesses,
+#: r_u = 0.01 converged where 1 and 100 stalled, and 100 where 1 and 0.01 failed
+RU_SCHEDULE = (1.0, 100.0, 0.01)
+#: a run has stalled when its best |E|_inf has not halved over this many iterations
+STALL_WINDOW = 20
+
+
+def _stalled(history, k, since):
+    """True when the best |E|_inf of the last STALL_WINDOW iterations (all after ``since``) is no
+    better than half the best before them."""
+    if k - since < 2 * STALL_WINDOW:
+        return False
+    e = [h["E_inf"] for h in history[since:]]
+    return min(e[-STALL_WINDOW:]) > 0.5 * min(e[:-STALL_WINDOW])
+
+
+#: a full paper step that cuts |E|_inf at least this much starts the local phase (no inertia count
+#: on the next iteration; the saddle check at convergence still runs)
+LOCAL_DECREASE = 0.5
+
+
+#: below NEAR x max(1, |E_0|_inf) an uncorrected full Newton step is tried even when the inertia
+#: asks for a shift (measured: muscle pedaling from the straight line otherwise ended with |E| ~ 1e-5
+#: after 300 shifted steps, at a minimum whose reduced Hessian has eigenvalues near zero)
+NEAR = 1e-3
+
+
+#: a merit step shorter than this is retried with a larger shift, up to SHORT_STEP_RETRIES times
+SHORT_STEP = 1e-3
+SHORT_STEP_RETRIES = 6
+
+
 def _scale(P):
     """Size of the primal block (largest |diagonal|, at least 1): the unit of the shifts delta."""
     return max(1.0, float(np.max(np.abs(P.diagonal()), initial=0.0)))
@@ -215,7 +251,7 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
        is counted from a sparse LDL^T (:func:`~pinped.solvers.linalg.kkt_inertia`); while it is
        wrong, delta I is added to the primal block (delta from a third of the last one, or 1e-4 x
        scale, grown x8, x100 the first time). Skipped in the *local phase* (the previous step was a
-       full paper step that cut |E|_inf tenfold), so the quadratic finish is the paper's.
+       full paper step that cut |E|_inf by LOCAL_DECREASE), so the quadratic finish is the paper's.
     2. *Paper step* when no correction was needed: the Newton step on E (eq. 20-22) with the line
        search on phi = |E|^2/2 (eq. 23-24), backtracking down to ``min_step``. From good guesses this
        is the whole method.
@@ -270,9 +306,11 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             callback(rec)
 
     E, ev = S.evaluate(X)
+    e_start = float(np.max(np.abs(E), initial=0.0))
     escapes = 0
+    stalls, stall_since = 0, 0  # r_u changes so far; iteration of the last one
     delta_last, delta_floor = 0.0, 0.0  # last inertia shift; saddle-repelling shift after an escape
-    local = False  # the previous step was a full paper step that cut |E| tenfold
+    local = False  # the previous step was a full paper step that cut |E| by LOCAL_DECREASE
     rho = 1.0  # penalty of the merit
     min_step = 1e-8 if o.globalization == "none" else o.min_step
     for k in range(o.max_iter + 1):
@@ -307,6 +345,13 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             return done(False, f"maximum iterations ({o.max_iter}) reached with |E|_inf = {e_inf:.2e}", k)
         if should_stop and should_stop():
             return done(False, f"interrupted at iteration {k} with |E|_inf = {e_inf:.2e}", k)
+        if o.globalization == "al" and _stalled(history, k, since=stall_since):
+            # automatic continuation: the next inequality augmentation r_u of the schedule
+            stalls += 1
+            S.ru = o.r_u * RU_SCHEDULE[stalls % len(RU_SCHEDULE)]
+            stall_since, delta_last, rho = k, 0.0, 1.0
+            E, ev = S.evaluate(X)
+            info["r_u_changes"] = stalls
         P = S.primal_block(ev)
         K = S.matrix(ev, P)
         delta = 0.0
@@ -319,10 +364,35 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
                 delta_last = delta
             if delta:
                 info["steps"]["corrected"] += 1
-        try:
-            d = lin.solve(S.matrix(ev, P + delta * I) if delta else K, -E)
-        except SingularMatrix as err:
-            return done(False, f"singular Newton matrix at iteration {k + 1} ({err})", k)
+        d = None
+        dual_shift = 0.0
+        for _ in range(12 if o.globalization == "al" else 1):  # a singular LU: shift both blocks
+            try:
+                solve_k = lin.factor(S.matrix(ev, P + delta * I, dual_shift) if delta or dual_shift else K)
+                d = solve_k(-E)
+                break
+            except SingularMatrix as err:
+                error = err
+                delta = max(10.0 * delta, 1e-4 * _scale(P))
+                dual_shift = 1e-8 if not dual_shift else 10.0 * dual_shift
+        if d is None:
+            return done(False, f"singular Newton matrix at iteration {k + 1} ({error})", k)
+        if delta and e_inf <= NEAR * max(1.0, e_start):
+            # near a solution whose reduced Hessian is only semidefinite the shift would cost the
+            # quadratic finish: take the uncorrected full step when it cuts |E| (the saddle check at
+            # convergence still tells a minimum from a saddle)
+            try:
+                d0 = lin.factor(K)(-E)
+                Xt = X + d0
+                Et, evt = S.evaluate(Xt)
+                if float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf:
+                    X, E, ev = Xt, Et, evt
+                    info["steps"]["newton"] += 1
+                    local = True
+                    record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", 0.0)
+                    continue
+            except SingularMatrix:
+                pass
         # the paper's line search on phi = |E|^2/2
         alpha = 1.0
         Xt = None
@@ -335,7 +405,7 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             alpha *= 0.5
             Xt = None
         if Xt is not None:
-            local = alpha == 1.0 and not delta and float(np.max(np.abs(Et))) <= 0.1 * e_inf
+            local = alpha == 1.0 and not delta and float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf
             X, E, ev = Xt, Et, evt
             info["steps"]["newton"] += 1
             delta_floor = 0.5 * delta_floor if alpha == 1.0 and delta_floor > 1e-8 else (
@@ -345,7 +415,19 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         if o.globalization == "none":
             return done(False, f"line search failed at iteration {k + 1} (phi = {phi:.3e})", k)
         local = False
-        step = _merit_step(S, X, ev, E, d, rho, o)
+        # merit step; when it would be shorter than SHORT_STEP the shift is raised (x10, from 1e-4
+        # scale: a more gradient-like, shorter direction, as a trust region shrinks) and retried
+        for retry in range(SHORT_STEP_RETRIES + 1):
+            last = retry == SHORT_STEP_RETRIES
+            step = _merit_step(S, X, ev, E, d, rho, o, solve_k, 1e-12 if last else SHORT_STEP)
+            if step is not None or last:
+                break
+            delta = max(10.0 * delta, 1e-4 * _scale(P))
+            try:
+                solve_k = lin.factor(S.matrix(ev, P + delta * I, dual_shift))
+                d = solve_k(-E)
+            except SingularMatrix:
+                continue
         if step is None:
             return done(False, f"line search failed at iteration {k + 1} (merit step, phi = {phi:.3e})", k)
         X, alpha, rho = step
@@ -388,12 +470,15 @@ def saddle_check(S, ev, P):
                 inertia_status="checked (sparse LDL^T inertia)")
 
 
-def _merit_step(S, X, ev, E, d, rho, o):
+def _merit_step(S, X, ev, E, d, rho, o, solve_k=None, alpha_min=1e-12):
     """Armijo line search along the Newton direction d on the augmented Lagrangian
     M(x) = f + lam.c + rho/2 |c|^2 + (|min(0, lu + r_u G)|^2 - |lu|^2)/(2 r_u)   (eq. 14)
     at the multipliers the full step reaches (lam, lu fixed during the search), rho raised until dx is a
-    descent direction; where it is not (feasible, no curvature) a steepest-descent step on M. The
-    multipliers move with the same step. Returns (X, alpha, rho) or None."""
+    descent direction; where it is not (feasible, no curvature) a steepest-descent step on M. When the
+    full step is rejected, a second-order correction is tried first (Nocedal & Wright 2006, sec. 18.3:
+    p with J p = -c(x + dx) from the same factorization ``solve_k``; against the Maratos effect of the
+    curved closure constraints). The multipliers move with the step. Returns (X, alpha, rho), or None
+    when no step >= alpha_min is accepted."""
     n, m = S.n, S.m
     x = X[:n]
     dx = d[:n]
@@ -401,7 +486,7 @@ def _merit_step(S, X, ev, E, d, rho, o):
     c = ev["c"]
     lam = X[n:n + m] + d[n:n + m] + S.rz * c
     lu = X[n + m:] + d[n + m:]
-    r = o.r_u
+    r = S.ru
 
     def parts(xx):
         cc = nlp.constraints(xx)
@@ -427,10 +512,23 @@ def _merit_step(S, X, ev, E, d, rho, o):
 
     m0 = merit(x)
     alpha = 1.0
-    while alpha > 1e-12:
+    while alpha >= alpha_min:
         mt = merit(x + alpha * dx)
         if np.isfinite(mt) and mt <= m0 + o.armijo * alpha * slope:
             return X + alpha * d, alpha, rho
+        if alpha == 1.0 and solve_k is not None and m:  # second-order correction of the full step
+            rhs = np.zeros(len(d))
+            rhs[n:n + m] = -nlp.constraints(x + dx)
+            try:
+                p = solve_k(rhs)[:n]
+            except SingularMatrix:
+                p = None
+            if p is not None:
+                ms = merit(x + dx + p)
+                if np.isfinite(ms) and ms <= m0 + o.armijo * slope:
+                    Xs = X + d
+                    Xs[:n] += p
+                    return Xs, 1.0, rho
         alpha *= 0.5
     return None
 
