@@ -145,3 +145,27 @@ def test_saddle_start_is_detected_and_left(di_model):
     assert sol.extra["inertia"] == (sol.primal_unknowns, sol.unknowns - sol.primal_unknowns, 0)
     assert np.all(np.abs(np.abs(sol.q[:, 0]) - 1.0) < 0.1)  # in a well, not on the hump
     assert sol.objective < plain.objective
+
+
+def test_banded_and_sparse_lu_agree():
+    """The paper's banded LU after RCM (LAPACK dgbtrf/dgbtrs) and SuperLU solve the same Newton
+    systems: a random banded symmetric-pattern matrix to rounding, and simplified pedaling to the
+    same solution and iteration count."""
+    import scipy.sparse as sp
+
+    from pinped.solvers.linalg import LinearSolver
+
+    rng = np.random.default_rng(3)
+    n = 200
+    A = sp.diags([rng.normal(size=n - abs(k)) for k in (-3, -1, 0, 1, 3)], [-3, -1, 0, 1, 3], format="csr") + 5 * sp.eye(n)
+    r = rng.normal(size=n)
+    for method in ("splu", "banded"):
+        solve_a = LinearSolver(A, method).factor(A)
+        for rhs in (r, 2 * r + 1):  # one factorization, several right-hand sides
+            assert np.max(np.abs(A @ solve_a(rhs) - rhs)) < 1e-12
+    p = simple_pedaling(nodes=21)
+    runs = [solve(p, initial_guess=constant_speed_guess(p), options=NewtonOptions(verbose=False, linear_solver=m))
+            for m in ("splu", "banded")]
+    assert all(s.converged for s in runs)
+    assert runs[0].iterations == runs[1].iterations
+    np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-9)
