@@ -126,7 +126,7 @@ def kkt_inertia(K, n, delta=0.0, eps=1e-9):
                       shape=K.shape)
     M = _ruiz(M)
     why = ""
-    for ordering in ("MMD_AT_PLUS_A", "COLAMD"):  # a breakdown in one ordering: try the other
+    for ordering in ("COLAMD", "MMD_AT_PLUS_A"):  # a breakdown in one ordering: try the other
         try:
             lu = spla.splu(M, permc_spec=ordering, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         except RuntimeError as e:
