@@ -93,14 +93,19 @@ DELTA_FLOOR = 1e-8
 
 
 def _ruiz(M, sweeps=5):
-    """Symmetric Ruiz equilibration D M D (every row's largest |entry| near 1); a congruence, so
-    the inertia is unchanged, and the diagonal-pivot factorization grows far less."""
-    M = sp.csc_matrix(M)
+    """Symmetric Ruiz equilibration D M D (every column's largest |entry| near 1); a congruence, so
+    the inertia is unchanged, and the diagonal-pivot factorization grows far less. On the CSC arrays
+    directly (scipy.sparse's row/column max and two diagonal products cost 3x more here)."""
+    M = sp.csc_matrix(M, copy=True)
+    M.sum_duplicates()
+    counts = np.diff(M.indptr)
+    cols = np.repeat(np.arange(M.shape[1]), counts)
+    starts = M.indptr[:-1][counts > 0]
     for _ in range(sweeps):
-        r = np.sqrt(np.asarray(abs(M).max(axis=0).todense()).ravel())
+        r = np.ones(M.shape[1])
+        r[counts > 0] = np.sqrt(np.maximum.reduceat(np.abs(M.data), starts))
         r[r == 0] = 1.0
-        Dm = sp.diags(1.0 / r)
-        M = (Dm @ M @ Dm).tocsc()
+        M.data /= r[M.indices] * r[cols]
     return M
 
 
