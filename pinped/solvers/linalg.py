@@ -93,19 +93,17 @@ DELTA_FLOOR = 1e-8
 
 
 def _ruiz(M, sweeps=5):
-    """Symmetric Ruiz equilibration D M D (every column's largest |entry| near 1); a congruence, so
-    the inertia is unchanged, and the diagonal-pivot factorization grows far less. On the CSC arrays
-    directly (scipy.sparse's row/column max and two diagonal products cost 3x more here)."""
-    M = sp.csc_matrix(M, copy=True)
-    M.sum_duplicates()
-    counts = np.diff(M.indptr)
-    cols = np.repeat(np.arange(M.shape[1]), counts)
-    starts = M.indptr[:-1][counts > 0]
+    """Symmetric Ruiz equilibration D M D (every row's largest |entry| near 1); a congruence, so
+    the inertia is unchanged, and the diagonal-pivot factorization grows far less. (Rewritten once on
+    the CSC arrays, 3x faster but rounding differently: at one iterate of 301-node simplified
+    pedaling the count then flipped and the solve took 26 iterations instead of 8; see
+    docs/robustness.md on the count's sensitivity at near-singular points.)"""
+    M = sp.csc_matrix(M)
     for _ in range(sweeps):
-        r = np.ones(M.shape[1])
-        r[counts > 0] = np.sqrt(np.maximum.reduceat(np.abs(M.data), starts))
+        r = np.sqrt(np.asarray(abs(M).max(axis=0).todense()).ravel())
         r[r == 0] = 1.0
-        M.data /= r[M.indices] * r[cols]
+        Dm = sp.diags(1.0 / r)
+        M = (Dm @ M @ Dm).tocsc()
     return M
 
 
