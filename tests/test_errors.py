@@ -283,7 +283,9 @@ def _kink(p):  # |q - 0.5|: Newton cannot settle on the kink
 
 
 @pytest.mark.parametrize("edit,options,status", [
-    (_singular, {}, r"^singular Newton matrix at iteration 1 "),
+    (_singular, {"globalization": "none"}, r"^singular Newton matrix at iteration 1 "),
+    # globalized: shifts on both blocks make the system solvable; contradictory rows never converge
+    (_singular, {"max_iter": 20}, r"^maximum iterations \(20\) reached with \|E\|_inf = "),
     (_nan_goal, {}, r"^non-finite values at iteration 0$"),
     (_kink, {"globalization": "none"}, r"^line search failed at iteration \d+ "),
     (_kink, {"max_iter": 1}, r"^maximum iterations \(1\) reached with \|E\|_inf = "),
