@@ -87,7 +87,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
     flags = []
     for problem, X in ((well, None), (swing, np.concatenate([minimum.x, minimum.lam, minimum.lam_bounds]))):
         nlp = Transcription(problem)
-        S = _Saddle(nlp, NewtonOptions(r_z=0.0, r_u=1.0, verbose=False))
+        S = _Saddle(nlp, NewtonOptions(r_z=0.0, verbose=False))
         X = np.zeros(S.n + S.m + S.p) if X is None else X
         E, ev = S.evaluate(X)
         assert np.max(np.abs(E)) < 1e-8  # a stationary point

@@ -37,7 +37,10 @@ class NewtonOptions:
 
     tol: stop when |E|_inf <= tol (units of the NLP's gradient and constraints).
     r_z: equality augmentation of E (eq. 14); the merit function uses its own penalty >= r_z.
-    r_u: inequality augmentation (eq. 14-16).
+    r_u: inequality augmentation (eq. 14-16). Default 0.01: on the robustness suite r_u = 0.01
+    converged on four (problem, guess) pairs where r_u = 1 failed (simplified pedaling from zeros, from
+    a 10% perturbation and from the straight line, reaching from a 100% perturbation) and changed no
+    run from a good guess (docs/robustness.md).
     globalization: ``"al"`` (default; see :func:`solve_newton`) or ``"none"`` (the paper's plain
     Newton step with the line search on phi = |E|^2/2 only).
     linear_solver: ``"splu"`` or ``"banded"`` for the Newton system.
@@ -51,7 +54,7 @@ class NewtonOptions:
     tol: float = 1e-9
     max_iter: int = 200
     r_z: float = 0.0
-    r_u: float = 1.0
+    r_u: float = 0.01
     globalization: str = "al"
     linear_solver: str = "splu"
     armijo: float = 1e-4
