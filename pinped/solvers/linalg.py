@@ -33,8 +33,11 @@ class LinearSolver:
     """Solves K d = r for the saddle-point Newton matrix K.
 
     ``method="banded"``: permute by RCM (computed once from ``pattern``) and solve with LAPACK's
-    banded LU (``scipy.linalg.solve_banded``), the paper's method. ``method="splu"``: SuperLU with
-    COLAMD column ordering on the RCM-permuted matrix (default; faster when the band is wide).
+    banded LU (LAPACK ``dgbtrf``/``dgbtrs``), the paper's method. ``method="splu"`` (default): SuperLU
+    on the RCM-permuted matrix in that order (``permc_spec="NATURAL"``, partial pivoting), a banded LU
+    that skips the band's zeros. Measured on pedaling's Newton matrix (35,372 unknowns, half-bandwidth
+    376 after RCM): 0.125 s and 3.0 M nonzeros in L + U, against 0.34 s and 4.7 M with a COLAMD
+    column ordering on top of RCM and 32 s with MMD (docs/ipopt.md).
     """
 
     def __init__(self, pattern, method="splu"):
@@ -56,7 +59,7 @@ class LinearSolver:
         Kp = sp.csr_matrix(K)[self.perm][:, self.perm]
         if self.method == "splu":
             try:
-                lu = spla.splu(Kp.tocsc(), permc_spec="COLAMD")
+                lu = spla.splu(Kp.tocsc(), permc_spec="NATURAL")
             except RuntimeError as e:
                 raise SingularMatrix(str(e)) from None
             solve_p = lu.solve
