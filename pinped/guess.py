@@ -95,13 +95,15 @@ def _closure_residual(fun, q, v, a) -> float:
 CLOSURE_TOL = 1e-8
 
 
-def repair_closures(problem, x0):
+def repair_closures(problem, x0, move_independent=False):
     """Project an initial guess onto the loop closures, node by node.
 
     At every node where the closures at position, velocity or acceleration level are violated by
     more than CLOSURE_TOL, the dependent coordinates are solved from the independent ones (starting
     from the node's own values, so its assembly branch is kept; failing that from the previous
-    node's repaired values, then from the reference pose), and their rates from the velocity and
+    node's repaired values, then from the reference pose; with ``move_independent=True``, when the
+    independent coordinates are out of the workspace, every coordinate moves, by minimum-norm
+    Gauss-Newton steps from the node's values), and the dependent rates from the velocity and
     acceleration closures. Other nodes and variables are left bitwise untouched.
     Returns (x0_repaired, max_residual_before): the largest closure residual of the given guess
     over all nodes and the three levels. Raises ProblemError if x0 is not finite or the closures
@@ -132,11 +134,14 @@ def repair_closures(problem, x0):
                 q_new, res_q = solve_closure(model, trial)
                 if res_q <= CLOSURE_TOL:
                     break
+        if res_q > CLOSURE_TOL and move_independent:  # out of the workspace: move every coordinate
+            q_new, res_q = solve_closure(model, q, fixed=())
         q = q_new
         if res_q > CLOSURE_TOL:
             raise ProblemError(f"initial guess: the loop closures cannot be satisfied at node {k} (t = "
                                f"{problem.times[k]:.4g} s; residual {res_q:.2e} m after projection); give a "
-                               "guess whose independent coordinates stay in the workspace")
+                               "guess whose independent coordinates stay in the workspace, or project it with "
+                               "pinped.guess.repair_closures(problem, x0, move_independent=True)")
         _, J, vel, _ = fun(q, v, a)
         Jd = np.asarray(J)[:, dep]
         v[dep] += np.linalg.lstsq(Jd, -np.asarray(vel).ravel(), rcond=None)[0]

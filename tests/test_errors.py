@@ -14,7 +14,7 @@ import pytest
 from pinped import goals
 from pinped.api import solve
 from pinped.errors import InputError, ModelError, PinpedError, ProblemError
-from pinped.guess import repair_closures
+from pinped.guess import CLOSURE_TOL, repair_closures
 from pinped.io import atomic
 from pinped.model import load_model
 from pinped.problem import Problem
@@ -254,6 +254,12 @@ def test_initial_guess_that_cannot_be_repaired_says_where():
     W[:, lay.q.start] = np.linspace(0.0, 2 * np.pi, p.nodes)
     with pytest.raises(ProblemError, match=r"initial guess: the loop closures cannot be satisfied at node \d+ \(t = "):
         repair_closures(p, W.ravel())
+    # moving the crank too reaches the nearest consistent guess: it then passes unchanged
+    moved, _ = repair_closures(p, W.ravel(), move_independent=True)
+    again, residual = repair_closures(p, moved)
+    assert residual <= CLOSURE_TOL and np.array_equal(again, moved)
+    crank = moved.reshape(p.nodes, lay.size)[:, lay.q.start]
+    assert crank[0] == W[0, lay.q.start] and np.max(np.abs(crank - W[:, lay.q.start])) > 0.1
     W[4, lay.v.start] = np.nan
     with pytest.raises(ProblemError, match=r"initial guess: 1 values are not finite \(the first: 'v:crank' at node 4\)"):
         repair_closures(p, W.ravel())

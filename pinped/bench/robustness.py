@@ -17,8 +17,11 @@ Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straig
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
 s = 0.01, 0.1, 1, xi ~ N(0, 1) from one fixed seed (the same direction at the three sizes), scale_j
 the largest |value| of node variable j over the reference trajectory (at least 1e-3), then clipped
-to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every guess; a guess it
-cannot repair (legs out of reach) goes to the solvers unrepaired, and the status says so), ``coarse-grid`` (the reference solution of the same problem at (nodes - 1) / 2 + 1
+to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every guess; a guess
+whose independent coordinates are out of the workspace (legs out of reach) is projected with
+``repair_closures(..., move_independent=True)`` and the status says so; one that cannot be
+repaired even so goes to the solvers unrepaired), ``coarse-grid`` (the reference solution of the
+same problem at (nodes - 1) / 2 + 1
 nodes, interpolated in time). Multipliers start at 0 in every run.
 
 Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
@@ -198,6 +201,7 @@ CASES = {c.name: c for c in (
 def run(problem, nlp, x0, solver, cap_s):
     """One capped solve from the node-major x0 (multipliers 0); returns the Solution."""
     from ..api import solve
+    from ..guess import repair_closures
     from ..solvers.newton import NewtonOptions
 
     if solver == "ipopt":
@@ -212,11 +216,18 @@ def run(problem, nlp, x0, solver, cap_s):
             return time.perf_counter() - t0 > cap_s
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # overflow in trial points the line search rejects
+        name = "ipopt" if solver == "ipopt" else "newton"
         try:
-            return solve(problem, solver="ipopt" if solver == "ipopt" else "newton", initial_guess=x0,
-                         options=opts, should_stop=stop, nlp=nlp)
-        except ProblemError as e:  # solve() cannot repair the guess's loop closures: run it as it is
-            return _unrepaired(problem, nlp, x0, solver, opts, stop, str(e))
+            return solve(problem, solver=name, initial_guess=x0, options=opts, should_stop=stop, nlp=nlp)
+        except ProblemError as e:  # independent coordinates out of the workspace
+            why = str(e)
+        try:  # the nearest consistent guess, every coordinate moved (the same for both solvers)
+            x1, _ = repair_closures(problem, x0, move_independent=True)
+        except ProblemError as e:  # cannot be repaired at all: run it as it is
+            return _unrepaired(problem, nlp, x0, solver, opts, stop, f"{why}; {e}")
+        sol = solve(problem, solver=name, initial_guess=x1, options=opts, should_stop=stop, nlp=nlp)
+        sol.status = f"{sol.status} [guess projected, independent coordinates moved]"
+        return sol
 
 
 def _unrepaired(problem, nlp, x0, solver, opts, stop, why):
