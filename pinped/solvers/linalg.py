@@ -44,7 +44,7 @@ class LinearSolver:
         if method not in ("splu", "banded"):
             raise ValueError(f"linear solver '{method}': expected 'splu' or 'banded'")
         self.method = method
-        self.perm = rcm_permutation(pattern)
+        self.perm = rcm_permutation(pattern)  # also the order of the inertia counts (kkt_inertia)
         self.iperm = np.empty_like(self.perm)
         self.iperm[self.perm] = np.arange(len(self.perm))
         self.bandwidth_natural = bandwidth(pattern)
@@ -110,7 +110,7 @@ def _ruiz(M, sweeps=5):
     return M
 
 
-def kkt_inertia(K, n, delta=0.0, eps=1e-9):
+def kkt_inertia(K, n, delta=0.0, eps=1e-9, perm=None):
     """Inertia (positive, negative, zero) of the saddle-point matrix K + diag(delta I_n, -eps I_rest).
 
     Sylvester's law of inertia on an LDL^T factorization: SuperLU in symmetric mode with diagonal
@@ -122,7 +122,10 @@ def kkt_inertia(K, n, delta=0.0, eps=1e-9):
     keeps every diagonal entry of the dual block nonzero (a rank-deficient constraint Jacobian then
     counts as negative, as for a minimum); ``delta`` (>= a tiny floor, for the same reason) shifts the
     primal block. Raises SingularMatrix when the factorization leaves symmetric mode or breaks down.
-    Matrix order: the n primal unknowns first."""
+    Matrix order: the n primal unknowns first. ``perm``: a symmetric ordering (the Newton matrix's
+    RCM order, :attr:`LinearSolver.perm`) factorized as it is first, a banded LDL^T (measured on
+    pedaling's Newton matrix at its solution: 0.16 s against 0.36-0.50 s with COLAMD; the same counts),
+    with COLAMD and MMD as fallbacks; a symmetric permutation leaves the inertia unchanged."""
     N = K.shape[0]
     scale = max(1.0, float(np.max(np.abs(K.diagonal()), initial=0.0)))
     shift = np.concatenate([np.full(n, max(delta, DELTA_FLOOR * scale)), np.full(N - n, -eps)])
@@ -131,8 +134,12 @@ def kkt_inertia(K, n, delta=0.0, eps=1e-9):
                        (np.concatenate([C.row, np.arange(N)]), np.concatenate([C.col, np.arange(N)]))),
                       shape=K.shape)
     M = _ruiz(M)
+    orderings = ("COLAMD", "MMD_AT_PLUS_A")
+    if perm is not None:
+        M = M[perm][:, perm].tocsc()
+        orderings = ("NATURAL",) + orderings
     why = ""
-    for ordering in ("COLAMD", "MMD_AT_PLUS_A"):  # a breakdown in one ordering: try the other
+    for ordering in orderings:  # a breakdown in one ordering: try the next
         try:
             lu = spla.splu(M, permc_spec=ordering, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         except RuntimeError as e:

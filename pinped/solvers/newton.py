@@ -94,6 +94,7 @@ class _Saddle:
         self.n, self.m = nlp.n, nlp.m
         self.bk, self.bs, self.bb = nlp.bound_rows()
         self.p = len(self.bk)
+        self.perm = None  # symmetric order for the inertia counts (the linear solver's RCM order)
 
     def split(self, X):
         n, m = self.n, self.m
@@ -170,7 +171,7 @@ def kkt_correct(S, K, delta):
     as wrong inertia). Equivalent to a positive definite reduced Hessian when the active constraint
     Jacobian has full row rank."""
     try:
-        pos, neg, zero = kkt_inertia(K, S.n, delta)
+        pos, neg, zero = kkt_inertia(K, S.n, delta, perm=S.perm)
     except SingularMatrix:
         return False
     return neg == K.shape[0] - S.n and zero == 0
@@ -283,6 +284,7 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
                         np.zeros(S.m) if lam0 is None else np.asarray(lam0, float),
                         np.zeros(S.p) if lam_bounds0 is None else np.asarray(lam_bounds0, float)])
     lin = LinearSolver(S.pattern(), o.linear_solver)
+    S.perm = lin.perm
     info = dict(unknowns=len(X), primal_unknowns=S.n, bandwidth_natural=lin.bandwidth_natural,
                 bandwidth_rcm=lin.bandwidth_rcm, linear_solver=o.linear_solver, globalization=o.globalization,
                 steps={"newton": 0, "merit": 0, "escape": 0, "corrected": 0})
@@ -463,7 +465,7 @@ def saddle_check(S, ev, P):
     K = S.matrix(ev, P)
     for shift in (DELTA_FLOOR, 100 * DELTA_FLOOR):
         try:
-            inertia = kkt_inertia(K, S.n, shift * _scale(P))
+            inertia = kkt_inertia(K, S.n, shift * _scale(P), perm=S.perm)
             break
         except SingularMatrix:
             inertia = None
