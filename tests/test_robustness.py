@@ -73,7 +73,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
     import pinped
     from pinped import goals
     from pinped.guess import straight_line_guess
-    from pinped.solvers.linalg import DELTA_FLOOR, kkt_inertia
+    from pinped.solvers.linalg import DELTA_FLOOR, LinearSolver, kkt_inertia
     from pinped.solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia, saddle_check
     from pinped.transcription import Transcription
 
@@ -96,7 +96,10 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
         neg, _, _ = reduced_hessian_inertia(S, ev, P)
         delta = DELTA_FLOOR * max(1.0, float(np.max(np.abs(P.diagonal()))))
         w = np.linalg.eigvalsh(K.toarray() + np.diag(np.r_[np.full(S.n, delta), np.full(K.shape[0] - S.n, -1e-9)]))
-        assert kkt_inertia(K, S.n, delta) == (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
+        dense = (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
+        assert kkt_inertia(K, S.n, delta) == dense
+        S.perm = LinearSolver(S.pattern()).perm  # the solver's order: banded LDL^T first
+        assert kkt_inertia(K, S.n, delta, perm=S.perm) == dense
         flag = saddle_check(S, ev, P)["saddle"]
         assert flag == (neg > 0)
         flags.append(flag)
