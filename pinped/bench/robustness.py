@@ -21,8 +21,7 @@ to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every 
 whose independent coordinates are out of the workspace (legs out of reach) is projected with
 ``repair_closures(..., move_independent=True)`` and the status says so; one that cannot be
 repaired even so goes to the solvers unrepaired), ``coarse-grid`` (the reference solution of the
-same problem at (nodes - 1) / 2 + 1
-nodes, interpolated in time). Multipliers start at 0 in every run.
+same problem at (nodes - 1) / 2 + 1 nodes, interpolated in time). Multipliers start at 0 in every run.
 
 Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
 (default options) and IPOPT from the problem's default guess (the straight line, or the
