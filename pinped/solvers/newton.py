@@ -23,12 +23,13 @@ Multiplier sign convention: lu <= 0 at the solution; -lu is the usual KKT multip
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from .linalg import DELTA_FLOOR, LinearSolver, SingularMatrix, kkt_inertia
+from .restoration import restore_feasibility
 
 
 @dataclass
@@ -49,6 +50,9 @@ class NewtonOptions:
     check_inertia: at convergence, check the inertia of the Newton matrix (a minimum, not a saddle;
     sparse, any size) and, with ``globalization="al"``, leave a saddle along a direction of negative
     curvature (up to ``max_escapes`` times, up to DENSE_ESCAPE_MAX primal unknowns).
+    restoration: with ``globalization="al"``, when a run fails (line search, divergence, a singular
+    matrix) restart it once from its initial guess made feasible
+    (:func:`~pinped.solvers.restoration.restore_feasibility`), multipliers 0, within ``max_iter``.
     """
 
     tol: float = 1e-9
@@ -61,6 +65,7 @@ class NewtonOptions:
     min_step: float = 1.0 / 16
     check_inertia: bool = True
     max_escapes: int = 3
+    restoration: bool = True
     verbose: bool = True
 
 
@@ -237,6 +242,33 @@ SHORT_STEP = 1e-3
 SHORT_STEP_RETRIES = 6
 
 
+#: |E|_inf above DIVERGED x max(1, |E_0|_inf) ends a run as diverged (then restoration, if on)
+DIVERGED = 1e8
+#: statuses after which :func:`solve_newton` restarts from the restored initial guess
+RESTART_ON = ("line search failed", "diverged", "non-finite", "singular Newton matrix")
+
+
+def _near_step(S, lin, X, ev, E, K, P, e_inf):
+    """X + d for the first full step that halves |E|_inf (LOCAL_DECREASE), or None. Tried in order:
+    the uncorrected Newton step (K), then the step with the primal block shifted by delta = |E|_inf
+    and by sqrt(|E|_inf) (units of E). A shift of the order of |E| perturbs the Newton matrix by
+    O(|E|), which keeps the quadratic rate (Levenberg-Marquardt, Yamashita & Fukushima 2001), and
+    bounds the step along a nearly singular direction of the reduced Hessian: measured on muscle
+    pedaling from the straight line, the uncorrected steps had |d| ~ 1e3 at |E| ~ 1e-4 and raised |E|,
+    and the run crept to the iteration cap at |E| = 8.7e-6; with these shifts it converged."""
+    n = S.n
+    for delta in (0.0,) + tuple(sorted({e_inf, float(np.sqrt(e_inf))})):
+        try:
+            K_delta = K if delta == 0.0 else S.matrix(ev, P + delta * sp.identity(n, format="csc"))
+            Xt = X + lin.factor(K_delta)(-E)
+        except SingularMatrix:
+            continue
+        Et, _ = S.evaluate(Xt)
+        if float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf:
+            return Xt
+    return None
+
+
 def _scale(P):
     """Size of the primal block (largest |diagonal|, at least 1): the unit of the shifts delta."""
     return max(1.0, float(np.max(np.abs(P.diagonal()), initial=0.0)))
@@ -271,6 +303,14 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
        shift delta >= 2|lambda_min| kept on every step (it makes the saddle repel) and halved after
        each full step; up to ``max_escapes``. A run that ends at a saddle reports
        ``converged = False`` with status "saddle point ...".
+    5. *Near a solution* (|E|_inf <= NEAR max(1, |E_0|_inf)) the uncorrected full step is tried
+       first, then the full step with the primal block shifted by |E|_inf and by sqrt(|E|_inf)
+       (:func:`_near_step`); one that halves |E|_inf is taken and starts the local phase.
+    6. *Restoration* (``restoration``): a run that fails after iteration 0 (failed line search, divergence past
+       DIVERGED x max(1, |E_0|_inf), a singular matrix) is restarted once from its initial guess
+       made feasible by minimum-norm Gauss-Newton on c (:func:`~pinped.solvers.restoration.
+       restore_feasibility`), multipliers 0; the iterations of both runs and of the restoration
+       count against ``max_iter`` and ``info["restoration"]`` says what happened.
 
     ``callback(record)`` is called after every iteration with the history record (dict: iter, E_inf,
     phi, step, kind, delta, time_s). ``should_stop()`` returning True ends the run cleanly (Ctrl-C).
@@ -278,6 +318,34 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     o = options or NewtonOptions()
     if o.globalization not in ("al", "none"):
         raise ValueError(f"globalization '{o.globalization}': expected 'al' or 'none'")
+    t0 = time.perf_counter()
+    res = _run(nlp, x0, lam0, lam_bounds0, o, callback, should_stop)
+    if not (o.globalization == "al" and o.restoration and res.iterations and res.status.startswith(RESTART_ON)):
+        return res
+    xr, rinfo = restore_feasibility(nlp, x0)
+    used = res.iterations + rinfo["iterations"]
+    rinfo["after"] = res.status
+    if not rinfo["moved"] or used >= o.max_iter:
+        res.info["restoration"] = dict(rinfo, restarted=False)
+        return res
+
+    def shifted(rec):
+        rec["iter"] += used
+        if callback:
+            callback(rec)
+
+    res2 = _run(nlp, xr, None, None, replace(o, max_iter=o.max_iter - used), shifted, should_stop)
+    res2.iterations += used
+    res2.history = res.history + res2.history
+    res2.wall_time_s = time.perf_counter() - t0
+    res2.info["restoration"] = dict(rinfo, restarted=True)
+    res2.status = (f"{res2.status} (of the run restarted at iteration {used} from the restored initial guess, "
+                   f"after: {res.status})")
+    return res2
+
+
+def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) -> SolverResult:
+    """One run of the iteration of :func:`solve_newton` (without the restoration restart)."""
     t0 = time.perf_counter()
     S = _Saddle(nlp, o)
     X = np.concatenate([np.asarray(x0, float),
@@ -325,6 +393,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             record(0, E, phi, 0.0, "start")
         if not np.isfinite(phi):
             return done(False, f"non-finite values at iteration {k}", k)
+        if o.globalization == "al" and e_inf > DIVERGED * max(1.0, e_start):
+            return done(False, f"diverged at iteration {k}: |E|_inf = {e_inf:.2e}", k)
         if e_inf <= o.tol:
             if not o.check_inertia:
                 return done(True, f"converged: |E|_inf = {e_inf:.2e} <= tol {o.tol:.0e} after {k} iterations", k)
@@ -386,18 +456,12 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
             # near a solution whose reduced Hessian is only semidefinite the shift would cost the
             # quadratic finish: take the uncorrected full step when it cuts |E| (the saddle check at
             # convergence still tells a minimum from a saddle)
-            try:
-                d0 = lin.factor(K)(-E)
-                Xt = X + d0
-                Et, evt = S.evaluate(Xt)
-                if float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf:
-                    X, E, ev = Xt, Et, evt
-                    info["steps"]["newton"] += 1
-                    local = True
-                    record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", 0.0)
-                    continue
-            except SingularMatrix:
-                pass
+            Xt = _near_step(S, lin, X, ev, E, K, P, e_inf)
+            if Xt is not None:
+                X, (E, ev), local = Xt, S.evaluate(Xt), True
+                info["steps"]["newton"] += 1
+                record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", 0.0)
+                continue
         # the paper's line search on phi = |E|^2/2
         alpha = 1.0
         Xt = None
