@@ -1,0 +1,96 @@
+"""Parts of the Newton solver's globalization (pinped/solvers/newton.py, restoration.py) on problems
+where each part is what decides the outcome."""
+import numpy as np
+import pytest
+
+from pinped.guess import repair_closures
+from pinped.problems.simple_pedaling import simple_pedaling
+from pinped.solvers.linalg import LinearSolver
+from pinped.solvers.newton import LOCAL_DECREASE, NewtonOptions, _near_step, _Saddle, solve_newton
+from pinped.solvers.restoration import restore_feasibility
+from pinped.transcription import Transcription
+from pinped.transcription.nlp import NLP
+
+
+class PseudoHuber(NLP):
+    """min sqrt(1 + x0^2) + x1^2/2  s.t.  x1 = 0: the minimum is x = 0, and from |x0| > 1/sqrt(2)
+    the plain Newton step x0 -> -x0^3 overshoots (|E| does not halve)."""
+
+    n, m = 2, 1
+    x_lb = np.full(2, -np.inf)
+    x_ub = np.full(2, np.inf)
+    jac_rows, jac_cols = np.array([0]), np.array([1])
+    hess_rows, hess_cols = np.array([0, 1]), np.array([0, 1])
+
+    def objective(self, x):
+        return float(np.sqrt(1 + x[0] ** 2) + 0.5 * x[1] ** 2)
+
+    def gradient(self, x):
+        return np.array([x[0] / np.sqrt(1 + x[0] ** 2), x[1]])
+
+    def constraints(self, x):
+        return np.array([x[1]])
+
+    def jacobian(self, x):
+        return np.array([1.0])
+
+    def hessian(self, x, lam, sigma=1.0):
+        return sigma * np.array([(1 + x[0] ** 2) ** -1.5, 1.0])
+
+
+def _at(nlp, x):
+    S = _Saddle(nlp, NewtonOptions(verbose=False))
+    X = np.concatenate([x, np.zeros(S.m + S.p)])
+    E, ev = S.evaluate(X)
+    P = S.primal_block(ev)
+    return S, LinearSolver(S.pattern()), X, E, ev, S.matrix(ev, P), P
+
+
+def test_near_step_shift_cuts_the_residual_where_the_newton_step_overshoots():
+    nlp = PseudoHuber()
+    S, lin, X, E, ev, K, P = _at(nlp, np.array([0.9, 0.0]))
+    e_inf = float(np.max(np.abs(E)))
+    newton, _ = S.evaluate(X + lin.factor(K)(-E))
+    assert np.max(np.abs(newton)) > LOCAL_DECREASE * e_inf  # the uncorrected step is refused
+    Xt = _near_step(S, lin, X, ev, E, K, P, e_inf)
+    assert Xt is not None
+    Et, _ = S.evaluate(Xt)
+    assert np.max(np.abs(Et)) <= LOCAL_DECREASE * e_inf
+    # the shift delta = |E|_inf: x0 - g / (h + delta), the Levenberg-Marquardt step
+    g, h = nlp.gradient(X[:2])[0], nlp.hessian(X[:2], None)[0]
+    assert Xt[0] == pytest.approx(0.9 - g / (h + e_inf), rel=1e-12)
+
+
+def test_near_step_keeps_the_plain_newton_step_when_it_converges():
+    nlp = PseudoHuber()
+    S, lin, X, E, ev, K, P = _at(nlp, np.array([0.3, 0.1]))
+    Xt = _near_step(S, lin, X, ev, E, K, P, float(np.max(np.abs(E))))
+    np.testing.assert_allclose(Xt, X + lin.factor(K)(-E), rtol=0, atol=1e-15)
+
+
+def test_restoration_reaches_the_constraints_from_zeros():
+    p = simple_pedaling(nodes=21)
+    nlp = Transcription(p)
+    x0 = np.zeros(nlp.n)
+    x, info = restore_feasibility(nlp, x0)
+    assert info["moved"] and info["c_inf_start"] > 1.0
+    assert info["c_inf"] <= 1e-8 and np.max(np.abs(nlp.constraints(x))) == pytest.approx(info["c_inf"])
+    # minimum-norm steps: already feasible points do not move
+    again, info2 = restore_feasibility(nlp, x)
+    assert not info2["moved"] and np.array_equal(again, x)
+
+
+def test_failed_run_restarts_from_the_restored_guess_and_converges():
+    """Simplified pedaling at 41 nodes from zeros: the first run diverges (multipliers run away
+    along merit steps) and stops; the restart from the restored zeros converges."""
+    p = simple_pedaling(nodes=41)
+    nlp = Transcription(p)
+    x0, _ = repair_closures(p, np.zeros(nlp.n))
+    res = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300))
+    info = res.info["restoration"]
+    assert info["restarted"] and info["after"].startswith(("diverged", "line search failed"))
+    assert res.converged, res.status
+    assert res.iterations == len(res.history) - 2 + info["iterations"]  # both runs' records and the restoration
+    assert nlp.max_violation(res.x) < 1e-9
+    no_restart = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300, restoration=False))
+    assert not no_restart.converged and "restoration" not in no_restart.info
