@@ -30,8 +30,8 @@ constant-speed guess of the pedaling problems); its objective is ``reference_obj
 Solvers (:data:`SOLVERS`): ``pinped`` (:class:`~pinped.solvers.newton.NewtonOptions` defaults:
 globalization "al", saddle check on), ``pinped-no-saddle-check`` (``check_inertia=False``),
 ``pinped-none`` (``globalization="none"``: the paper's step and |E|^2 line search only) and
-``ipopt`` (:mod:`pinped.solvers.ipopt`, MUMPS, exact Hessian, its four tolerances = 1e-9). Caps:
-300 iterations for pinped, 3000 for IPOPT, and a wall-time cap per run (:data:`FULL_CAP_S`,
+``ipopt`` (:mod:`pinped.solvers.ipopt`, MUMPS, exact Hessian, its four tolerances = 1e-9). Caps,
+the same for every solver: :data:`MAX_ITER` iterations and a wall-time cap per run (:data:`FULL_CAP_S`,
 ``--quick`` :data:`QUICK_CAP_S`; pinped stops through ``should_stop``, IPOPT by ``max_wall_time``).
 
 Columns of ``DIR/robustness.csv``: :data:`CSV_COLUMNS`. ``converged``: the solver's own test
@@ -66,7 +66,9 @@ from ..io import atomic
 
 #: wall-time cap per run (s): full suite, --quick
 FULL_CAP_S, QUICK_CAP_S = 120.0, 5.0
-PINPED_MAX_ITER, IPOPT_MAX_ITER = 300, 3000
+#: iteration cap of every solver (until code 6148bbe pinped had 300 and IPOPT 3000; equal caps since:
+#: the loaded cycle from perturbed-10% converges in 445 pinped iterations, docs/robustness.md)
+MAX_ITER = 3000
 #: relative objective distance within which two optima count as the same
 SAME_OPTIMUM_RTOL = 1e-6
 PERTURBATION_SEED = 10
@@ -204,11 +206,11 @@ def run(problem, nlp, x0, solver, cap_s):
     from ..solvers.newton import NewtonOptions
 
     if solver == "ipopt":
-        opts = {"max_iter": IPOPT_MAX_ITER, "max_wall_time": float(cap_s)}
+        opts = {"max_iter": MAX_ITER, "max_wall_time": float(cap_s)}
         stop = None
     else:
         kw = {"pinped-no-saddle-check": dict(check_inertia=False), "pinped-none": dict(globalization="none")}
-        opts = NewtonOptions(verbose=False, max_iter=PINPED_MAX_ITER, **kw.get(solver, {}))
+        opts = NewtonOptions(verbose=False, max_iter=MAX_ITER, **kw.get(solver, {}))
         t0 = time.perf_counter()
 
         def stop():
@@ -479,7 +481,7 @@ def robustness_cmd(out, quick, problem_names, max_time):
     cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
     if not cap > 0:
         raise InputError(f"--max-time {cap}: need a positive number of seconds")
-    click.echo(f"caps per run: pinped {PINPED_MAX_ITER} iterations, IPOPT {IPOPT_MAX_ITER}, wall time {cap:g} s")
+    click.echo(f"caps per run (every solver): {MAX_ITER} iterations, wall time {cap:g} s")
     rows, notes = [], {}
 
     def echo(row, reference=False):
@@ -494,9 +496,8 @@ def robustness_cmd(out, quick, problem_names, max_time):
         rows += case_rows
         atomic.write_text(os.path.join(out, "robustness.csv"), csv_text(rows))  # partial results survive
     atomic.write_json(os.path.join(out, "summary.json"), {
-        "solvers": summary(rows), "problems": notes, "cap_s": cap, "pinped_max_iter": PINPED_MAX_ITER,
-        "ipopt_max_iter": IPOPT_MAX_ITER, "guesses": list(GUESSES), "perturbation_seed": PERTURBATION_SEED,
-        "quick": bool(quick)})
+        "solvers": summary(rows), "problems": notes, "cap_s": cap, "max_iter": MAX_ITER, "guesses": list(GUESSES),
+        "perturbation_seed": PERTURBATION_SEED, "quick": bool(quick)})
     click.echo(table_text(rows))
     click.echo(summary_text(rows))
     click.echo(f"results in {out}/ (robustness.csv, summary.json)")
