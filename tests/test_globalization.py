@@ -52,9 +52,10 @@ def test_near_step_shift_cuts_the_residual_where_the_newton_step_overshoots():
     e_inf = float(np.max(np.abs(E)))
     newton, _ = S.evaluate(X + lin.factor(K)(-E))
     assert np.max(np.abs(newton)) > LOCAL_DECREASE * e_inf  # the uncorrected step is refused
-    Xt = _near_step(S, lin, X, ev, E, K, P, e_inf)
-    assert Xt is not None
-    Et, _ = S.evaluate(Xt)
+    near = _near_step(S, lin, X, ev, E, K, P, e_inf)
+    assert near is not None
+    Xt, Et, _, delta = near
+    assert delta == e_inf and np.array_equal(Et, S.evaluate(Xt)[0])
     assert np.max(np.abs(Et)) <= LOCAL_DECREASE * e_inf
     # the shift delta = |E|_inf: x0 - g / (h + delta), the Levenberg-Marquardt step
     g, h = nlp.gradient(X[:2])[0], nlp.hessian(X[:2], None)[0]
@@ -64,7 +65,8 @@ def test_near_step_shift_cuts_the_residual_where_the_newton_step_overshoots():
 def test_near_step_keeps_the_plain_newton_step_when_it_converges():
     nlp = PseudoHuber()
     S, lin, X, E, ev, K, P = _at(nlp, np.array([0.3, 0.1]))
-    Xt = _near_step(S, lin, X, ev, E, K, P, float(np.max(np.abs(E))))
+    Xt, _, _, delta = _near_step(S, lin, X, ev, E, K, P, float(np.max(np.abs(E))))
+    assert delta == 0.0
     np.testing.assert_allclose(Xt, X + lin.factor(K)(-E), rtol=0, atol=1e-15)
 
 
@@ -90,7 +92,8 @@ def test_failed_run_restarts_from_the_restored_guess_and_converges():
     info = res.info["restoration"]
     assert info["restarted"] and info["after"].startswith(("diverged", "line search failed"))
     assert res.converged, res.status
-    assert res.iterations == len(res.history) - 2 + info["iterations"]  # both runs' records and the restoration
+    # both runs' records (each with its start) and the restoration's iterations
+    assert res.iterations == len(res.history) - 2 + info["iterations"]
     assert nlp.max_violation(res.x) < 1e-9
     no_restart = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300, restoration=False))
     assert not no_restart.converged and "restoration" not in no_restart.info

@@ -249,7 +249,8 @@ RESTART_ON = ("line search failed", "diverged", "non-finite", "singular Newton m
 
 
 def _near_step(S, lin, X, ev, E, K, P, e_inf):
-    """X + d for the first full step that halves |E|_inf (LOCAL_DECREASE), or None. Tried in order:
+    """(X + d, E, evaluation, delta) of the first full step that halves |E|_inf (LOCAL_DECREASE), or
+    None. Tried in order:
     the uncorrected Newton step (K), then the step with the primal block shifted by delta = |E|_inf
     and by sqrt(|E|_inf) (units of E). A shift of the order of |E| perturbs the Newton matrix by
     O(|E|), which keeps the quadratic rate (Levenberg-Marquardt, Yamashita & Fukushima 2001), and
@@ -263,9 +264,9 @@ def _near_step(S, lin, X, ev, E, K, P, e_inf):
             Xt = X + lin.factor(K_delta)(-E)
         except SingularMatrix:
             continue
-        Et, _ = S.evaluate(Xt)
+        Et, evt = S.evaluate(Xt)
         if float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf:
-            return Xt
+            return Xt, Et, evt, delta
     return None
 
 
@@ -306,11 +307,12 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     5. *Near a solution* (|E|_inf <= NEAR max(1, |E_0|_inf)) the uncorrected full step is tried
        first, then the full step with the primal block shifted by |E|_inf and by sqrt(|E|_inf)
        (:func:`_near_step`); one that halves |E|_inf is taken and starts the local phase.
-    6. *Restoration* (``restoration``): a run that fails after iteration 0 (failed line search, divergence past
-       DIVERGED x max(1, |E_0|_inf), a singular matrix) is restarted once from its initial guess
-       made feasible by minimum-norm Gauss-Newton on c (:func:`~pinped.solvers.restoration.
-       restore_feasibility`), multipliers 0; the iterations of both runs and of the restoration
-       count against ``max_iter`` and ``info["restoration"]`` says what happened.
+    6. *Restoration* (``restoration``): a run that fails after iteration 0 (failed line search,
+       divergence past DIVERGED x max(1, |E_0|_inf), a singular matrix) is restarted once from its
+       initial guess made feasible by minimum-norm Gauss-Newton on c
+       (:func:`~pinped.solvers.restoration.restore_feasibility`), multipliers 0; the iterations of
+       both runs and of the restoration count against ``max_iter``, and ``info["restoration"]`` says
+       what happened.
 
     ``callback(record)`` is called after every iteration with the history record (dict: iter, E_inf,
     phi, step, kind, delta, time_s). ``should_stop()`` returning True ends the run cleanly (Ctrl-C).
@@ -320,7 +322,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         raise ValueError(f"globalization '{o.globalization}': expected 'al' or 'none'")
     t0 = time.perf_counter()
     res = _run(nlp, x0, lam0, lam_bounds0, o, callback, should_stop)
-    if not (o.globalization == "al" and o.restoration and res.iterations and res.status.startswith(RESTART_ON)):
+    failed = res.iterations and res.status.startswith(RESTART_ON)
+    if not (o.globalization == "al" and o.restoration and failed):
         return res
     xr, rinfo = restore_feasibility(nlp, x0)
     used = res.iterations + rinfo["iterations"]
@@ -339,8 +342,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     res2.history = res.history + res2.history
     res2.wall_time_s = time.perf_counter() - t0
     res2.info["restoration"] = dict(rinfo, restarted=True)
-    res2.status = (f"{res2.status} (of the run restarted at iteration {used} from the restored initial guess, "
-                   f"after: {res.status})")
+    res2.status = (f"{res2.status} (of the run restarted at iteration {used} from the restored initial "
+                   f"guess, after: {res.status})")
     return res2
 
 
@@ -453,14 +456,15 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
         if d is None:
             return done(False, f"singular Newton matrix at iteration {k + 1} ({error})", k)
         if delta and e_inf <= NEAR * max(1.0, e_start):
-            # near a solution whose reduced Hessian is only semidefinite the shift would cost the
-            # quadratic finish: take the uncorrected full step when it cuts |E| (the saddle check at
-            # convergence still tells a minimum from a saddle)
-            Xt = _near_step(S, lin, X, ev, E, K, P, e_inf)
-            if Xt is not None:
-                X, (E, ev), local = Xt, S.evaluate(Xt), True
+            # near a solution whose reduced Hessian is only semidefinite the inertia shift would cost
+            # the quadratic finish: take a full step, uncorrected or shifted by O(|E|), when it halves
+            # |E| (the saddle check at convergence still tells a minimum from a saddle)
+            near = _near_step(S, lin, X, ev, E, K, P, e_inf)
+            if near is not None:
+                X, E, ev, shift = near
+                local = True
                 info["steps"]["newton"] += 1
-                record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", 0.0)
+                record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", shift)
                 continue
         # the paper's line search on phi = |E|^2/2
         alpha = 1.0
