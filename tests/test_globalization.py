@@ -5,7 +5,6 @@ import pytest
 
 from pinped.guess import repair_closures
 from pinped.problems.simple_pedaling import simple_pedaling
-from pinped.solvers.linalg import LinearSolver
 from pinped.solvers.newton import LOCAL_DECREASE, NewtonOptions, _near_step, _Saddle, solve_newton
 from pinped.solvers.restoration import restore_feasibility
 from pinped.transcription import Transcription
@@ -43,7 +42,7 @@ def _at(nlp, x):
     X = np.concatenate([x, np.zeros(S.m + S.p)])
     E, ev = S.evaluate(X)
     P = S.primal_block(ev)
-    return S, LinearSolver(S.pattern()), X, E, ev, S.matrix(ev, P), P
+    return S, S.linear_solver(), X, E, ev, S.matrix(ev, P), P
 
 
 def test_near_step_shift_cuts_the_residual_where_the_newton_step_overshoots():

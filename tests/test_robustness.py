@@ -73,7 +73,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
     import pinped
     from pinped import goals
     from pinped.guess import straight_line_guess
-    from pinped.solvers.linalg import DELTA_FLOOR, LinearSolver, kkt_inertia
+    from pinped.solvers.linalg import DELTA_FLOOR, kkt_inertia
     from pinped.solvers.newton import NewtonOptions, _Saddle, reduced_hessian_inertia, saddle_check
     from pinped.transcription import Transcription
 
@@ -98,7 +98,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
         w = np.linalg.eigvalsh(K.toarray() + np.diag(np.r_[np.full(S.n, delta), np.full(K.shape[0] - S.n, -1e-9)]))
         dense = (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
         assert kkt_inertia(K, S.n, delta) == dense
-        S.perm = LinearSolver(S.pattern()).perm  # the solver's order: banded LDL^T first
+        S.linear_solver()  # the solver's order (S.perm): banded LDL^T first
         assert kkt_inertia(K, S.n, delta, perm=S.perm) == dense
         flag = saddle_check(S, ev, P)["saddle"]
         assert flag == (neg > 0)

@@ -262,14 +262,13 @@ def saddle_check(nlp, sol):
     r_u the solver's default): True at a saddle, False at a minimum, None when x is not finite or the
     check failed. The count runs in the Newton solver's order (the reverse Cuthill-McKee order of
     :class:`~pinped.solvers.linalg.LinearSolver`), as at the solver's own check."""
-    from ..solvers.linalg import LinearSolver
     from ..solvers.newton import NewtonOptions, _Saddle, saddle_check as check
 
     X = np.concatenate([sol.x, sol.lam, sol.lam_bounds])
     if not np.all(np.isfinite(X)):
         return None
     S = _Saddle(nlp, NewtonOptions(r_z=0.0, verbose=False))
-    S.perm = LinearSolver(S.pattern()).perm
+    S.linear_solver()  # sets the counts' order
     with np.errstate(all="ignore"):
         _, ev = S.evaluate(X)
         out = check(S, ev, S.primal_block(ev))

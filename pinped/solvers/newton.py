@@ -99,7 +99,15 @@ class _Saddle:
         self.n, self.m = nlp.n, nlp.m
         self.bk, self.bs, self.bb = nlp.bound_rows()
         self.p = len(self.bk)
-        self.perm = None  # symmetric order for the inertia counts (the linear solver's RCM order)
+        self.perm = None  # symmetric order for the inertia counts: set by linear_solver()
+
+    def linear_solver(self, method="splu"):
+        """The :class:`LinearSolver` of this NLP's Newton matrix; its reverse Cuthill-McKee order
+        becomes the order of the inertia counts (``perm``), so the solver's correction and every
+        saddle check factor in the same order."""
+        lin = LinearSolver(self.pattern(), method)
+        self.perm = lin.perm
+        return lin
 
     def split(self, X):
         n, m = self.n, self.m
@@ -354,8 +362,7 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
     X = np.concatenate([np.asarray(x0, float),
                         np.zeros(S.m) if lam0 is None else np.asarray(lam0, float),
                         np.zeros(S.p) if lam_bounds0 is None else np.asarray(lam_bounds0, float)])
-    lin = LinearSolver(S.pattern(), o.linear_solver)
-    S.perm = lin.perm
+    lin = S.linear_solver(o.linear_solver)
     info = dict(unknowns=len(X), primal_unknowns=S.n, bandwidth_natural=lin.bandwidth_natural,
                 bandwidth_rcm=lin.bandwidth_rcm, linear_solver=o.linear_solver, globalization=o.globalization,
                 steps={"newton": 0, "merit": 0, "escape": 0, "corrected": 0})
