@@ -79,10 +79,12 @@ def package(problem, nlp, res, solver, wall, t_setup=0.0) -> Solution:
     return sol
 
 
-def convergence_order(history, start=1e-1, floor=1e-11):
-    """Orders log|E_{k+1}| / log|E_k| of the last (up to 3) steps with |E_k| <= ``start`` and
-    |E_{k+1}| >= ``floor``; steps that land below the floor are limited by rounding, not by the
-    method, and are left out. None if there is no such step."""
+def convergence_order(history, start=1e-1, resolve=1e-7):
+    """Orders log|E_{k+1}| / log|E_k| of the last (up to 3) steps with ``resolve`` <= |E_k| <=
+    ``start``; None if there is no such step. A step from |E_k| < ``resolve`` = 1e-7 (the square
+    root of the ~1e-14 rounding floor of |E|) cannot show order 2, since |E_k|^2 is below rounding,
+    and is left out; a counted step that lands on the rounding floor (an exact last step, as on a
+    QP) gives a lower bound of its order."""
     orders = [float(np.log(b) / np.log(a)) for a, b in zip(history[:-1], history[1:])
-              if 0 < a <= start and b >= floor]
+              if resolve <= a <= start and b > 0]
     return orders[-3:] if orders else None

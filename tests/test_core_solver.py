@@ -95,6 +95,18 @@ def test_simple_pedaling_no_odd_even_oscillation():
     assert np.mean(flips[far]) < 0.15  # away from the kinks where the bound switches on and off
 
 
+def test_convergence_order_measure():
+    """log|E_k+1| / log|E_k| on the steps from 1e-7 <= |E_k| <= 0.1: quadratic steps read 2, a
+    linear tail reads below 1.8, an exact last step (a QP) reads as the lower bound it gives, and
+    steps from below 1e-7 (rounding) are left out."""
+    assert convergence_order([1.0, 1e-2, 1e-4, 1e-8, 1e-16]) == pytest.approx([2.0, 2.0], abs=1e-12)
+    assert max(convergence_order([1e-1 * 0.5 ** k for k in range(20)])) < 1.1
+    qp = convergence_order([6.4e-2, 3.2e-2, 2.6e-2, 3.6e-15])
+    assert qp[-1] > 8 and qp[0] < 1.3
+    assert convergence_order([1e-3, 1e-6, 1e-8, 1e-14]) == pytest.approx([2.0, 8 / 6], rel=1e-12)
+    assert convergence_order([1e-8, 1e-14]) is None and convergence_order([1.0, 0.5]) is None
+
+
 def test_simpson_rule_weights_and_odd_nodes(di_model):
     from pinped.errors import ProblemError
     from pinped.transcription.collocation import quadrature_weights

@@ -42,8 +42,9 @@ Newton matrix at the final point lacks the inertia of a minimum (reduced Hessian
 definite; :func:`saddle_check`, the solver's own sparse check, for every solver's final point);
 empty for runs that did not stop at a stationary point. ``convergence_order``: the last of :func:`pinped.api.convergence_order` of the
 residual history (IPOPT's history is max(inf_pr, inf_du), not pinped's |E|), converged runs only;
-a last step that lands below 1e-11 is left out of it (rounding), so ``residual_tail`` (the last four
-residuals) shows finite termination, e.g. on the QPs, where the order is not defined.
+steps from |E| < 1e-7 are left out of it (they cannot show order 2 above rounding), and an exact
+last step (on the QPs, down to the rounding floor) counts as the lower bound it gives;
+``residual_tail``: the last four residuals.
 """
 from __future__ import annotations
 
