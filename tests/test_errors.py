@@ -292,7 +292,7 @@ def _kink(p):  # |q - 0.5|: Newton cannot settle on the kink
     (_singular, {"globalization": "none"}, r"^singular Newton matrix at iteration 1 "),
     # globalized: shifts on both blocks make the system solvable; contradictory rows never converge
     (_singular, {"max_iter": 20}, r"^maximum iterations \(20\) reached with \|E\|_inf = "),
-    (_nan_goal, {}, r"^non-finite values at iteration 0$"),
+    (_nan_goal, {}, r"^non-finite values at iteration 0: the gradient with respect to q:slider@0$"),
     (_kink, {"globalization": "none"}, r"^line search failed at iteration \d+ "),
     (_kink, {"max_iter": 1}, r"^maximum iterations \(1\) reached with \|E\|_inf = "),
 ])
@@ -309,6 +309,20 @@ def test_solver_failure_is_explicit_and_saved(di_model, tmp_path, edit, options,
     back = Solution.load(out)
     assert np.array_equal(back.x, sol.x) and np.all(np.isfinite(back.x))  # the last iterate, as it was
     assert back.residual_history == sol.residual_history
+
+
+def test_constraint_rows_are_named():
+    """Transcription.constraint_name: node rows (dynamics, closures, activations), then linear rows."""
+    from pinped.problems.simple_pedaling import simple_pedaling
+    from pinped.transcription import Transcription
+
+    nlp = Transcription(simple_pedaling(nodes=5))
+    n, nl = nlp.n_coord, nlp.model.n_closure
+    assert nlp.constraint_name(0) == "dynamics crank at node 0 (t = 0 s)"
+    assert nlp.constraint_name(nlp.nc + n).startswith("position closure 0 at node 1 (t = ")
+    assert nlp.constraint_name(n + 2 * nl).startswith("acceleration closure 0 at node 0")
+    assert nlp.constraint_name(nlp.m_nodes) == "linear row 0 (collocation defect)"
+    assert nlp.constraint_name(nlp.m - 1).endswith("(initial, final or periodic condition)")
 
 
 def test_cli_non_converged_solve_exits_1_with_its_files(tmp_path):

@@ -402,7 +402,7 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
         if k == 0:
             record(0, E, phi, 0.0, "start")
         if not np.isfinite(phi):
-            return done(False, f"non-finite values at iteration {k}", k)
+            return done(False, f"non-finite values at iteration {k}{_first_non_finite(S, E)}", k)
         if o.globalization == "al" and e_inf > DIVERGED * max(1.0, e_start):
             return done(False, f"diverged at iteration {k}: |E|_inf = {e_inf:.2e}", k)
         if e_inf <= o.tol:
@@ -517,6 +517,21 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
         info["steps"]["merit"] += 1
         record(k + 1, E, 0.5 * float(E @ E), alpha, "merit", delta)
     raise AssertionError("unreachable")
+
+
+def _first_non_finite(S, E):
+    """': <what>' for the first non-finite constraint in E, else the first non-finite gradient row,
+    named by the NLP's ``constraint_name`` / ``variable_name`` when it has them."""
+    nlp, n, m = S.nlp, S.n, S.m
+    bad_c = np.flatnonzero(~np.isfinite(E[n:n + m]))
+    if len(bad_c):
+        i = int(bad_c[0])
+        return f": the constraint {nlp.constraint_name(i) if hasattr(nlp, 'constraint_name') else f'c[{i}]'}"
+    bad_x = np.flatnonzero(~np.isfinite(E[:n]))
+    if len(bad_x):
+        i = int(bad_x[0])
+        return f": the gradient with respect to {nlp.variable_name(i) if hasattr(nlp, 'variable_name') else f'x[{i}]'}"
+    return ""
 
 
 def _inertia_shift(S, K, scale, delta_last, delta_floor, max_trials=40):

@@ -287,5 +287,25 @@ class Transcription(NLP):
         k, j = divmod(int(i), self.nw)
         return f"{self.layout.names[j]}@{k}"
 
+    def constraint_name(self, i):
+        """What constraint row i is: 'dynamics <coordinate>', 'closure <k>' (position, velocity,
+        acceleration), 'activation <muscle>' at 'node k (t = ... s)', or a linear row (collocation
+        defect, initial, final or periodic condition) by its number."""
+        i = int(i)
+        if i >= self.m_nodes:
+            r = i - self.m_nodes
+            what = "collocation defect" if r < self.n_defects else "initial, final or periodic condition"
+            return f"linear row {r} ({what})"
+        k, r = divmod(i, self.nc)
+        model, n = self.model, self.n_coord
+        nl = model.n_closure if model.loops else 0
+        if r < n:
+            name = f"dynamics {model.coordinate_names[r]}"
+        elif r < n + 3 * nl:
+            name = f"{('position', 'velocity', 'acceleration')[(r - n) // nl]} closure {(r - n) % nl}"
+        else:
+            name = f"activation {model.muscles[r - n - 3 * nl].name}"
+        return f"{name} at node {k} (t = {self.times[k]:.4g} s)"
+
     def jacobian_matrix(self, x):
         return sp.csr_matrix((self.jacobian(x), (self.jac_rows, self.jac_cols)), shape=(self.m, self.n))
