@@ -521,17 +521,13 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
 
 def _first_non_finite(S, E):
     """': <what>' for the first non-finite constraint in E, else the first non-finite gradient row,
-    named by the NLP's ``constraint_name`` / ``variable_name`` when it has them."""
-    nlp, n, m = S.nlp, S.n, S.m
+    as the NLP names them (``constraint_name``, ``variable_name``)."""
+    n, m = S.n, S.m
     bad_c = np.flatnonzero(~np.isfinite(E[n:n + m]))
     if len(bad_c):
-        i = int(bad_c[0])
-        return f": the constraint {nlp.constraint_name(i) if hasattr(nlp, 'constraint_name') else f'c[{i}]'}"
+        return f": the constraint {S.nlp.constraint_name(bad_c[0])}"
     bad_x = np.flatnonzero(~np.isfinite(E[:n]))
-    if len(bad_x):
-        i = int(bad_x[0])
-        return f": the gradient with respect to {nlp.variable_name(i) if hasattr(nlp, 'variable_name') else f'x[{i}]'}"
-    return ""
+    return f": the gradient with respect to {S.nlp.variable_name(bad_x[0])}" if len(bad_x) else ""
 
 
 def _inertia_shift(S, K, scale, delta_last, delta_floor, max_trials=40):

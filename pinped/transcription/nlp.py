@@ -39,6 +39,14 @@ class NLP:
         b = np.concatenate([self.x_lb[lo], self.x_ub[hi]])
         return k, s, b
 
+    def variable_name(self, i) -> str:
+        """A readable name of x[i] (for messages); subclasses name their layout."""
+        return f"x[{int(i)}]"
+
+    def constraint_name(self, i) -> str:
+        """A readable name of constraint row c[i] (for messages); subclasses name their rows."""
+        return f"c[{int(i)}]"
+
     def max_violation(self, x) -> float:
         """max(|c(x)|_inf, largest bound violation)."""
         c = self.constraints(x)
