@@ -109,14 +109,14 @@
   <pinped:muscle name="RF_r" f_max="1169" l_opt="0.1141543967" l_slack="0.3104198507" pennation="0.08726646" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.0284893 -0.0300345 0.0954444"/>  <!-- rect_fem_r-P1 -->
     <pinped:via link="thigh_r" xyz="0.0334917 -0.404106 0.00190522" coordinate="knee_r" range="-inf -1.45997" width="0.1"/>  <!-- rect_fem_r-P2 -->
-    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="0.001353425013" range="-2.0944 0.174533"/>  <!-- rect_fem_r-P3 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="0.001353425013"/>  <!-- rect_fem_r-P3 -->
   </pinped:muscle>
   <!-- VAS_r: 2D_gait vasti_r -->
   <pinped:muscle name="VAS_r" f_max="5000" l_opt="0.1077087637" l_slack="0.1167683793" pennation="0.05235988" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_r" xyz="0.0290796 -0.192928 0.0310851"/>  <!-- vas_int_r-P1 -->
     <pinped:point link="thigh_r" xyz="0.033592 -0.208972 0.0285782"/>  <!-- vas_int_r-P2 -->
     <pinped:via link="thigh_r" xyz="0.0343942 -0.404106 0.0055151" coordinate="knee_r" range="-inf -1.42" width="0.1"/>  <!-- vas_int_r-P3 -->
-    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="0.001740117874" range="-2.0944 0.174533"/>  <!-- vas_int_r-P4 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="0.001740117874"/>  <!-- vas_int_r-P4 -->
   </pinped:muscle>
   <!-- GMAX_r: 2D_gait glut_max_r -->
   <pinped:muscle name="GMAX_r" f_max="1944" l_opt="0.1547783939" l_slack="0.07230883538" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">
@@ -166,14 +166,14 @@
   <pinped:muscle name="RF_l" f_max="1169" l_opt="0.1141543967" l_slack="0.3104198507" pennation="0.08726646" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.0284893 -0.0300345 -0.0954444"/>  <!-- rect_fem_r-P1 -->
     <pinped:via link="thigh_l" xyz="0.0334917 -0.404106 -0.00190522" coordinate="knee_l" range="-inf -1.45997" width="0.1"/>  <!-- rect_fem_r-P2 -->
-    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="-0.001353425013" range="-2.0944 0.174533"/>  <!-- rect_fem_r-P3 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="-0.001353425013"/>  <!-- rect_fem_r-P3 -->
   </pinped:muscle>
   <!-- VAS_l: 2D_gait vasti_r -->
   <pinped:muscle name="VAS_l" f_max="5000" l_opt="0.1077087637" l_slack="0.1167683793" pennation="0.05235988" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_l" xyz="0.0290796 -0.192928 -0.0310851"/>  <!-- vas_int_r-P1 -->
     <pinped:point link="thigh_l" xyz="0.033592 -0.208972 -0.0285782"/>  <!-- vas_int_r-P2 -->
     <pinped:via link="thigh_l" xyz="0.0343942 -0.404106 -0.0055151" coordinate="knee_l" range="-inf -1.42" width="0.1"/>  <!-- vas_int_r-P3 -->
-    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="-0.001740117874" range="-2.0944 0.174533"/>  <!-- vas_int_r-P4 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="-0.001740117874"/>  <!-- vas_int_r-P4 -->
   </pinped:muscle>
   <!-- GMAX_l: 2D_gait glut_max_r -->
   <pinped:muscle name="GMAX_l" f_max="1944" l_opt="0.1547783939" l_slack="0.07230883538" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">

@@ -133,29 +133,6 @@ def test_paths_against_opensim(gen, model):
             assert np.max(np.abs(e["length"])) < 1e-7 and np.max(np.abs(e["arms"])) < 1e-7, name
 
 
-def test_moving_points_continue_linearly_outside_their_range(model):
-    """The quadriceps insertions are quintics of the knee angle over the knee's range: outside it
-    the insertion continues with the end's value and slope (length and moment arm continuous at the
-    bound; a finite length far out, where the quintic gave 39 m)."""
-    from pinped.muscles.spec import MovingPoint
-
-    lo = next(p for m in model.muscles for p in m.points if isinstance(p, MovingPoint)).lower
-    assert lo == pytest.approx(-2.0944)
-    f = path_function(model)
-    i = [m.name for m in model.muscles].index("VAS_r")
-    k = model.coordinate_index("knee_r")
-
-    def at(knee):
-        l, R = f(_q(model, knee_r=knee))
-        return float(np.asarray(l)[i, 0]), float(np.asarray(R)[i, k])
-
-    for b in (lo, np.radians(10.0)):
-        (l_in, r_in), (l_out, r_out) = at(b - 1e-7), at(b + 1e-7)
-        assert abs(l_out - l_in) < 1e-7 and abs(r_out - r_in) < 1e-5
-    l_far, _ = at(-7.1)
-    assert 0.0 < l_far < 1.0, l_far
-
-
 def test_left_leg_mirrors_right(model):
     fun = path_function(model)
     rng = np.random.default_rng(11)

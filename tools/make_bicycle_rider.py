@@ -210,9 +210,8 @@ def muscles(R: Reference, side: str, via_width: float) -> tuple[str, list]:
                 coeffs = [c + o for c, o in zip(coeffs, off)] if np.any(off) else coeffs
                 x, y, z = coeffs
                 z = z * sz
-                lo, hi = R.ranges["knee"]  # the fit's range (moving_polynomials)
                 out.append(f'    <pinped:moving link="{link}" coordinate="knee_{side}" x="{_xyz(x)}" '
-                           f'y="{_xyz(y)}" z="{_xyz(z)}" range="{_fmt(lo)} {_fmt(hi)}"/>  <!-- {p["point_name"]} -->')
+                           f'y="{_xyz(y)}" z="{_xyz(z)}"/>  <!-- {p["point_name"]} -->')
                 notes.append((name, p["point_name"], worst))
                 continue
             xyz = (_vec(p, "x_m", "y_m", "z_m") + off) * S

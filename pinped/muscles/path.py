@@ -5,8 +5,7 @@ the out-of-plane offsets constant). Point kinds (:mod:`pinped.muscles.spec`):
 
 * fixed point: ``SymbolicKinematics.point(link, xyz)``;
 * moving point: a point of ``link`` whose link-frame coordinates are polynomials of one coordinate
-  over the range they were fitted on, continued linearly outside it (used for the quadriceps
-  insertions, which OpenSim gives as splines);
+  (used for the quadriceps insertions, which OpenSim gives as splines);
 * smooth via point (replaces OpenSim's conditional points, whose on/off switch makes length and
   moment arm jump): with s(q) = sig((q - lower)/width) sig((upper - q)/width), sig the logistic
   function (a factor is 1 for an infinite bound), the two segments A-P-B through the via point P
@@ -43,24 +42,10 @@ def via_weight(p: ViaPoint, q) -> ca.SX:
     return s
 
 
-def moving_coordinate(cs, q, lower=-np.inf, upper=np.inf):
-    """Polynomial sum_k cs[k] q^k on [lower, upper], continued linearly outside (the value and slope
-    at the bound, as OpenSim's SimmSpline extrapolates): a fitted polynomial grows like q^degree off
-    its range (measured: the quadriceps insertions' quintics put RF at 39 m at a knee angle of
-    -7.1 rad, and its passive force overflowed)."""
-    poly = sum(c * q ** k for k, c in enumerate(cs))
-    for b, outside in ((upper, q > upper), (lower, q < lower)):
-        if np.isfinite(b) and len(cs) > 1:
-            value = sum(c * b ** k for k, c in enumerate(cs))
-            slope = sum(k * c * b ** (k - 1) for k, c in enumerate(cs) if k)
-            poly = ca.if_else(outside, value + slope * (q - b), poly)
-    return poly
-
-
 def _located(kin, p):
     if isinstance(p, MovingPoint):
         qi = kin.q[p.index]
-        local = ca.vertcat(*[moving_coordinate(cs, qi, p.lower, p.upper) for cs in p.coeffs])
+        local = ca.vertcat(*[sum(c * qi ** k for k, c in enumerate(cs)) for cs in p.coeffs])
         return kin.point(p.link, (0.0, 0.0, 0.0)) + kin.rotation(p.link) @ local
     return kin.point(p.link, p.xyz)
 

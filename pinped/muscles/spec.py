@@ -6,15 +6,14 @@ Format (direct children of ``<robot>``; lengths m, forces N, angles rad, times s
                    v_max="10" tau_rise="0.015" tau_fall="0.06">
       <pinped:point  link="thigh_r" xyz="0.029 -0.193 0.031"/>
       <pinped:via    link="thigh_r" xyz="0.034 -0.404 0.006" coordinate="knee_r" range="-inf -1.42" width="0.1"/>
-      <pinped:moving link="shank_r" coordinate="knee_r" x="c0 c1 ..." y="c0 ..." z="c0" range="-2.09 0.17"/>
+      <pinped:moving link="shank_r" coordinate="knee_r" x="c0 c1 ..." y="c0 ..." z="c0"/>
     </pinped:muscle>
 
 ``f_max`` max isometric force, ``l_opt`` optimal fibre length, ``l_slack`` tendon slack length,
 ``pennation`` pennation angle at l_opt (0 <= pennation < pi/2), ``v_max`` max contraction velocity in
 l_opt/s, ``tau_rise``/``tau_fall`` activation/deactivation time constants. Path elements, in path
 order (at least two): ``point`` a fixed point of ``link``; ``moving`` a point of ``link`` whose
-coordinates are polynomials of ``coordinate`` (ascending coefficients, rad) over the optional
-``range`` they were fitted on (continued linearly outside it; default ``-inf inf``); ``via`` a smooth via
+coordinates are polynomials of ``coordinate`` (ascending coefficients, rad); ``via`` a smooth via
 point, in the path while ``coordinate`` lies in ``range`` (bounds may be ``-inf``/``inf``), faded in
 and out over ``width`` rad (see :mod:`pinped.muscles.path`); it needs non-via neighbours.
 
@@ -45,15 +44,12 @@ class FixedPoint:
 @dataclass(frozen=True)
 class MovingPoint:
     """A path point of ``link`` at (x(q), y(q), z(q)), polynomials of coordinate ``coordinate``
-    (index ``index``) with ascending coefficients ``coeffs`` = (cx, cy, cz) (m, m/rad, ...), fitted
-    over [``lower``, ``upper``] (rad) and continued linearly outside it (value and slope of the end)."""
+    (index ``index``) with ascending coefficients ``coeffs`` = (cx, cy, cz) (m, m/rad, ...)."""
 
     link: str
     coordinate: str
     index: int
     coeffs: tuple
-    lower: float = -math.inf
-    upper: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -109,37 +105,23 @@ def _numbers(text, what, n=None):
     return vals
 
 
-def _check_attrs(e, allowed, what, optional=()):
+def _check_attrs(e, allowed, what):
     extra = sorted(set(e.attrib) - set(allowed))
     if extra:
         raise ModelError(f"{what}: unknown attribute '{extra[0]}' (allowed: {', '.join(allowed)})")
     for a in allowed:
-        if e.get(a) is None and a not in ("name",) + optional:
+        if e.get(a) is None and a not in ("name",):
             raise ModelError(f"{what}: missing attribute '{a}'")
-
-
-def _range(text, what, need_finite):
-    """(lower, upper) rad from 'lower upper' (-inf/inf allowed; lower < upper; with ``need_finite``
-    at least one bound finite)."""
-    try:
-        lo, hi = (float(t) for t in text.split())
-    except ValueError:
-        raise ModelError(f"{what} range: expected two numbers 'lower upper' (-inf/inf allowed), "
-                         f"got '{text}'") from None
-    if math.isnan(lo) or math.isnan(hi) or not lo < hi or (need_finite and math.isinf(lo) and math.isinf(hi)):
-        finite = " and at least one finite bound" if need_finite else ""
-        raise ModelError(f"{what} range: need lower < upper{finite}, got '{text}'")
-    return lo, hi
 
 
 def _point(e, k, model, links, w):
     kind = e.tag[len(NS):] if e.tag.startswith(NS) else e.tag
     what = f"{w} path element {k + 1} <pinped:{kind}>"
-    spec = {"point": ("link", "xyz"), "moving": ("link", "coordinate", "x", "y", "z", "range"),
+    spec = {"point": ("link", "xyz"), "moving": ("link", "coordinate", "x", "y", "z"),
             "via": ("link", "xyz", "coordinate", "range", "width")}
     if kind not in spec:
         raise ModelError(f"{w}: unknown child <{kind}>; expected <pinped:point>, <pinped:moving> or <pinped:via>")
-    _check_attrs(e, spec[kind], what, optional=("range",) if kind == "moving" else ())
+    _check_attrs(e, spec[kind], what)
     link = e.get("link")
     if link not in links:
         raise ModelError(f"{what}: link='{link}' names no link of the model")
@@ -151,10 +133,16 @@ def _point(e, k, model, links, w):
                          f"(coordinates: {', '.join(model.coordinate_names)})")
     idx = model.coordinate_names.index(coord)
     if kind == "moving":
-        lo, hi = _range(e.get("range") or "-inf inf", what, need_finite=False)
-        return MovingPoint(link, coord, idx, tuple(_numbers(e.get(a), f"{what} {a}") for a in "xyz"), lo, hi)
+        return MovingPoint(link, coord, idx, tuple(_numbers(e.get(a), f"{what} {a}") for a in "xyz"))
     xyz = _numbers(e.get("xyz"), f"{what} xyz", 3)
-    lo, hi = _range(e.get("range"), what, need_finite=True)
+    toks = e.get("range").split()
+    try:
+        lo, hi = (float(t) for t in toks)
+    except ValueError:
+        raise ModelError(f"{what} range: expected two numbers 'lower upper' (-inf/inf allowed), "
+                         f"got '{e.get('range')}'") from None
+    if math.isnan(lo) or math.isnan(hi) or not lo < hi or (math.isinf(lo) and math.isinf(hi)):
+        raise ModelError(f"{what} range: need lower < upper and at least one finite bound, got '{e.get('range')}'")
     width = _number(e.get("width"), f"{what} width")
     if not (math.isfinite(width) and width > 0):
         raise ModelError(f"{what} width: expected a positive number of rad, got '{e.get('width')}'")
