@@ -1,12 +1,12 @@
-"""Parts of the Newton solver's globalization (pinped/solvers/newton.py, restoration.py) on problems
+"""Parts of the Newton solver's globalization (pinped/solvers/newton.py) on problems
 where each part is what decides the outcome."""
 import numpy as np
 import pytest
 
 from pinped.guess import repair_closures
 from pinped.problems.simple_pedaling import simple_pedaling
-from pinped.solvers.newton import LOCAL_DECREASE, NewtonOptions, _near_step, _Saddle, solve_newton
-from pinped.solvers.restoration import restore_feasibility
+from pinped.solvers.newton import (LM_START, LOCAL_DECREASE, NewtonOptions, _lm_step, _merit_step, _near_step, _Saddle,
+                                   solve_newton)
 from pinped.transcription import Transcription
 from pinped.transcription.nlp import NLP
 
@@ -69,30 +69,43 @@ def test_near_step_keeps_the_plain_newton_step_when_it_converges():
     np.testing.assert_allclose(Xt, X + lin.factor(K)(-E), rtol=0, atol=1e-15)
 
 
-def test_restoration_reaches_the_constraints_from_zeros():
-    p = simple_pedaling(nodes=21)
-    nlp = Transcription(p)
-    x0 = np.zeros(nlp.n)
-    x, info = restore_feasibility(nlp, x0)
-    assert info["moved"] and info["c_inf_start"] > 1.0
-    assert info["c_inf"] <= 1e-8 and np.max(np.abs(nlp.constraints(x))) == pytest.approx(info["c_inf"])
-    # minimum-norm steps: already feasible points do not move
-    again, info2 = restore_feasibility(nlp, x)
-    assert not info2["moved"] and np.array_equal(again, x)
-
-
-def test_failed_run_restarts_from_the_restored_guess_and_converges():
+def test_failed_run_restarts_with_the_safeguards_and_converges():
     """Simplified pedaling at 41 nodes from zeros: the first run diverges (multipliers run away
-    along merit steps) and stops; the restart from the restored zeros converges."""
+    along merit steps) and stops; the safeguarded restart from the same guess converges."""
     p = simple_pedaling(nodes=41)
     nlp = Transcription(p)
     x0, _ = repair_closures(p, np.zeros(nlp.n))
-    res = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300))
-    info = res.info["restoration"]
+    res = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=1000))
+    info = res.info["restart"]
     assert info["restarted"] and info["after"].startswith(("diverged", "line search failed"))
     assert res.converged, res.status
-    # both runs' records (each with its start) and the restoration's iterations
-    assert res.iterations == len(res.history) - 2 + info["iterations"]
+    assert "safeguarded run restarted" in res.status
+    # both runs' records, each with its start
+    assert res.iterations == len(res.history) - 2
     assert nlp.max_violation(res.x) < 1e-9
-    no_restart = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300, restoration=False))
-    assert not no_restart.converged and "restoration" not in no_restart.info
+    assert np.max(np.abs(res.lam)) <= NewtonOptions().multiplier_box
+    no_restart = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=1000, restart=False))
+    assert not no_restart.converged and "restart" not in no_restart.info
+
+
+def test_merit_step_keeps_the_multipliers_in_the_box():
+    nlp = PseudoHuber()
+    S, lin, X, E, ev, K, P = _at(nlp, np.array([0.9, 0.0]))
+    S.box = 1e-3
+    d = lin.factor(K)(-E)
+    d[2:] = 10.0  # a multiplier step far outside the box
+    Xt, alpha, _ = _merit_step(S, X, ev, E, d, 1.0, NewtonOptions(verbose=False))
+    assert np.all(np.abs(Xt[2:]) <= 1e-3) and np.array_equal(Xt[:2], X[:2] + alpha * d[:2])
+
+
+def test_levenberg_marquardt_step_lowers_the_merit_where_the_newton_step_overshoots():
+    """PseudoHuber from x0 = 3: the Newton step overshoots to -27; the shifted full step is taken
+    after raising the shift, and it lowers the objective."""
+    nlp = PseudoHuber()
+    S, lin, X, E, ev, K, P = _at(nlp, np.array([3.0, 0.0]))
+    o = NewtonOptions(verbose=False)
+    Xt, alpha, _, shift = _lm_step(S, lin, X, ev, E, P, LM_START, 1.0, o)
+    assert alpha == 1.0 and shift > LM_START
+    assert nlp.objective(Xt[:2]) < nlp.objective(X[:2])
+    d_newton = lin.factor(K)(-E)
+    assert abs(Xt[0] - X[0]) < abs(d_newton[0])

@@ -29,7 +29,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from .linalg import DELTA_FLOOR, LinearSolver, SingularMatrix, kkt_inertia
-from .restoration import restore_feasibility
 
 
 @dataclass
@@ -50,9 +49,14 @@ class NewtonOptions:
     check_inertia: at convergence, check the inertia of the Newton matrix (a minimum, not a saddle;
     sparse, any size) and, with ``globalization="al"``, leave a saddle along a direction of negative
     curvature (up to ``max_escapes`` times, up to DENSE_ESCAPE_MAX primal unknowns).
-    restoration: with ``globalization="al"``, when a run fails (line search, divergence, a singular
-    matrix) restart it once from its initial guess made feasible
-    (:func:`~pinped.solvers.restoration.restore_feasibility`), multipliers 0, within ``max_iter``.
+    restart: with ``globalization="al"``, when a run fails (line search, divergence, a singular
+    matrix) restart it once from its initial guess, multipliers 0, within ``max_iter``, with the
+    safeguards of :func:`solve_newton` (6).
+    multiplier_box: the safeguarded restart keeps every multiplier in [-multiplier_box,
+    multiplier_box] (units of the multipliers: objective units per constraint unit). It must exceed
+    the solution's multipliers (the robustness suite's largest: 120, the double-pendulum swing-up);
+    on muscle pedaling from a 10% perturbation, 10 was too small and 1e4 too loose to converge
+    within the suite's 120 s (docs/robustness.md).
     """
 
     tol: float = 1e-9
@@ -65,7 +69,8 @@ class NewtonOptions:
     min_step: float = 1.0 / 16
     check_inertia: bool = True
     max_escapes: int = 3
-    restoration: bool = True
+    restart: bool = True
+    multiplier_box: float = 1e3
     verbose: bool = True
 
 
@@ -100,6 +105,7 @@ class _Saddle:
         self.bk, self.bs, self.bb = nlp.bound_rows()
         self.p = len(self.bk)
         self.perm = None  # symmetric order for the inertia counts: set by linear_solver()
+        self.box = np.inf  # bound on |multipliers| (the safeguarded restart sets it)
 
     def linear_solver(self, method="splu"):
         """The :class:`LinearSolver` of this NLP's Newton matrix; its reverse Cuthill-McKee order
@@ -108,6 +114,12 @@ class _Saddle:
         lin = LinearSolver(self.pattern(), method)
         self.perm = lin.perm
         return lin
+
+    def boxed(self, X):
+        """X with its multipliers clipped to [-box, box] (in place)."""
+        if self.box < np.inf:
+            np.clip(X[self.n:], -self.box, self.box, out=X[self.n:])
+        return X
 
     def split(self, X):
         n, m = self.n, self.m
@@ -250,9 +262,9 @@ SHORT_STEP = 1e-3
 SHORT_STEP_RETRIES = 6
 
 
-#: |E|_inf above DIVERGED x max(1, |E_0|_inf) ends a run as diverged (then restoration, if on)
+#: |E|_inf above DIVERGED x max(1, |E_0|_inf) ends a run as diverged (then the restart, if on)
 DIVERGED = 1e8
-#: statuses after which :func:`solve_newton` restarts from the restored initial guess
+#: statuses after which :func:`solve_newton` restarts with the safeguards
 RESTART_ON = ("line search failed", "diverged", "non-finite", "singular Newton matrix")
 
 
@@ -269,12 +281,47 @@ def _near_step(S, lin, X, ev, E, K, P, e_inf):
     for delta in (0.0,) + tuple(sorted({e_inf, float(np.sqrt(e_inf))})):
         try:
             K_delta = K if delta == 0.0 else S.matrix(ev, P + delta * sp.identity(n, format="csc"))
-            Xt = X + lin.factor(K_delta)(-E)
+            Xt = S.boxed(X + lin.factor(K_delta)(-E))
         except SingularMatrix:
             continue
         Et, evt = S.evaluate(Xt)
         if float(np.max(np.abs(Et))) <= LOCAL_DECREASE * e_inf:
             return Xt, Et, evt, delta
+    return None
+
+
+#: Levenberg-Marquardt steps (safeguarded runs after a stall): first shift / scale, its factor on a
+#: refused full step, how many raises before a backtracking search at the last shift, smallest shift
+LM_START = 1e-4
+LM_RAISE = 4.0
+LM_RAISES = 8
+LM_MIN = 1e-14
+
+
+def _lm_step(S, lin, X, ev, E, P, lm, rho, o):
+    """(X, alpha, rho, shift) of a Levenberg-Marquardt step: the Newton direction with the primal
+    block shifted by shift = lm x scale, taken in full when the merit of :func:`_merit_step`
+    accepts it, else with the shift raised LM_RAISE-fold, up to LM_RAISES times, then with a
+    backtracking search at the last shift; None when that fails too. Unlike a line search along a
+    fixed direction, the raised shift bends the step towards steepest descent, as a trust region
+    shrinks. Measured on muscle pedaling from a 10% perturbation, at a point where the reduced
+    Hessian had six eigenvalues below 2.5e-8 (of up to 729): line-searched steps crept (|E| falling
+    4e-5 relative per iteration), these steps followed the valley to a minimum; accepting them on
+    |E|^2 instead of the merit near a solution crept again (docs/robustness.md)."""
+    scale = _scale(P)
+    I = sp.identity(S.n, format="csc")
+    for raises in range(LM_RAISES + 1):
+        try:
+            solve_k = lin.factor(S.matrix(ev, P + lm * scale * I))
+            d = solve_k(-E)
+        except SingularMatrix:
+            lm *= LM_RAISE
+            continue
+        step = _merit_step(S, X, ev, E, d, rho, o, solve_k, 0.99 if raises < LM_RAISES else 1e-12)
+        if step is not None:
+            X, alpha, rho = step
+            return X, alpha, rho, lm * scale
+        lm *= LM_RAISE
     return None
 
 
@@ -315,12 +362,19 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     5. *Near a solution* (|E|_inf <= NEAR max(1, |E_0|_inf)) the uncorrected full step is tried
        first, then the full step with the primal block shifted by |E|_inf and by sqrt(|E|_inf)
        (:func:`_near_step`); one that halves |E|_inf is taken and starts the local phase.
-    6. *Restoration* (``restoration``): a run that fails after iteration 0 (failed line search,
+    6. *Safeguarded restart* (``restart``): a run that fails after iteration 0 (failed line search,
        divergence past DIVERGED x max(1, |E_0|_inf), a singular matrix) is restarted once from its
-       initial guess made feasible by minimum-norm Gauss-Newton on c
-       (:func:`~pinped.solvers.restoration.restore_feasibility`), multipliers 0; the iterations of
-       both runs and of the restoration count against ``max_iter``, and ``info["restoration"]`` says
-       what happened.
+       initial guess, multipliers 0, with two safeguards: every multiplier is kept in
+       [-multiplier_box, multiplier_box] (in the merit and after every step; the safeguarded
+       augmented Lagrangian of Birgin & Martinez 2014, against the multiplier run-away that makes
+       these runs diverge), and a stall (:func:`_stalled`) switches the run to Levenberg-Marquardt
+       steps (:func:`_lm_step`) instead of the r_u continuation; near a solution the full steps of
+       (5) still come first. The iterations of both runs count against ``max_iter``, and
+       ``info["restart"]`` says what happened. Measured: muscle pedaling from a 10% perturbation
+       diverged before and after the restart of the previous solver (a restart from the initial
+       guess made feasible by Gauss-Newton on c); with the box alone it crept at |E| ~ 1e-5 for
+       thousands of iterations along a nearly singular valley of the reduced Hessian; with both it
+       converges (docs/robustness.md).
 
     ``callback(record)`` is called after every iteration with the history record (dict: iter, E_inf,
     phi, step, kind, delta, time_s). ``should_stop()`` returning True ends the run cleanly (Ctrl-C).
@@ -331,13 +385,11 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     t0 = time.perf_counter()
     res = _run(nlp, x0, lam0, lam_bounds0, o, callback, should_stop)
     failed = res.iterations and res.status.startswith(RESTART_ON)
-    if not (o.globalization == "al" and o.restoration and failed):
+    if not (o.globalization == "al" and o.restart and failed):
         return res
-    xr, rinfo = restore_feasibility(nlp, x0)
-    used = res.iterations + rinfo["iterations"]
-    rinfo["after"] = res.status
-    if not rinfo["moved"] or used >= o.max_iter:
-        res.info["restoration"] = dict(rinfo, restarted=False)
+    used = res.iterations
+    if used >= o.max_iter:
+        res.info["restart"] = dict(after=res.status, restarted=False)
         return res
 
     def shifted(rec):
@@ -345,27 +397,32 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         if callback:
             callback(rec)
 
-    res2 = _run(nlp, xr, None, None, replace(o, max_iter=o.max_iter - used), shifted, should_stop)
+    res2 = _run(nlp, x0, None, None, replace(o, max_iter=o.max_iter - used), shifted, should_stop,
+                safeguarded=True)
     res2.iterations += used
     res2.history = res.history + res2.history
     res2.wall_time_s = time.perf_counter() - t0
-    res2.info["restoration"] = dict(rinfo, restarted=True)
-    res2.status = (f"{res2.status} (of the run restarted at iteration {used} from the restored initial "
+    res2.info["restart"] = dict(after=res.status, restarted=True, iteration=used,
+                                lm_from=res2.info.pop("lm_from", None))
+    res2.status = (f"{res2.status} (of the safeguarded run restarted at iteration {used} from the initial "
                    f"guess, after: {res.status})")
     return res2
 
 
-def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) -> SolverResult:
-    """One run of the iteration of :func:`solve_newton` (without the restoration restart)."""
+def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop, safeguarded=False) -> SolverResult:
+    """One run of the iteration of :func:`solve_newton`; ``safeguarded``: the restart's run
+    (multipliers boxed, Levenberg-Marquardt steps after a stall)."""
     t0 = time.perf_counter()
     S = _Saddle(nlp, o)
+    if safeguarded:
+        S.box = o.multiplier_box
     X = np.concatenate([np.asarray(x0, float),
                         np.zeros(S.m) if lam0 is None else np.asarray(lam0, float),
                         np.zeros(S.p) if lam_bounds0 is None else np.asarray(lam_bounds0, float)])
     lin = S.linear_solver(o.linear_solver)
     info = dict(unknowns=len(X), primal_unknowns=S.n, bandwidth_natural=lin.bandwidth_natural,
                 bandwidth_rcm=lin.bandwidth_rcm, linear_solver=o.linear_solver, globalization=o.globalization,
-                steps={"newton": 0, "merit": 0, "escape": 0, "corrected": 0})
+                steps={"newton": 0, "merit": 0, "escape": 0, "corrected": 0, "lm": 0})
     if o.verbose:
         print(f"Newton matrix {len(X)} x {len(X)}: half-bandwidth {max(lin.bandwidth_natural)} natural, "
               f"{max(lin.bandwidth_rcm)} after reverse Cuthill-McKee ({o.linear_solver})")
@@ -395,6 +452,7 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
     delta_last, delta_floor = 0.0, 0.0  # last inertia shift; saddle-repelling shift after an escape
     local = False  # the previous step was a full paper step that cut |E| by LOCAL_DECREASE
     rho = 1.0  # penalty of the merit
+    lm = None  # Levenberg-Marquardt shift / scale once a safeguarded run has stalled, else None
     min_step = 1e-8 if o.globalization == "none" else o.min_step
     for k in range(o.max_iter + 1):
         e_inf = float(np.max(np.abs(E), initial=0.0))
@@ -430,16 +488,39 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
             return done(False, f"maximum iterations ({o.max_iter}) reached with |E|_inf = {e_inf:.2e}", k)
         if should_stop and should_stop():
             return done(False, f"interrupted at iteration {k} with |E|_inf = {e_inf:.2e}", k)
-        if o.globalization == "al" and _stalled(history, k, since=stall_since):
-            # automatic continuation: the next inequality augmentation r_u of the schedule
-            stalls += 1
-            S.ru = o.r_u * RU_SCHEDULE[stalls % len(RU_SCHEDULE)]
-            stall_since, delta_last, rho = k, 0.0, 1.0
-            E, ev = S.evaluate(X)
-            info["r_u_changes"] = stalls
+        if o.globalization == "al" and lm is None and _stalled(history, k, since=stall_since):
+            if safeguarded:
+                lm = LM_START
+                info["lm_from"] = k
+            else:  # automatic continuation: the next inequality augmentation r_u of the schedule
+                stalls += 1
+                S.ru = o.r_u * RU_SCHEDULE[stalls % len(RU_SCHEDULE)]
+                stall_since, delta_last, rho = k, 0.0, 1.0
+                E, ev = S.evaluate(X)
+                info["r_u_changes"] = stalls
         P = S.primal_block(ev)
         K = S.matrix(ev, P)
         delta = 0.0
+        if lm is not None:
+            near = _near_step(S, lin, X, ev, E, K, P, e_inf) if e_inf <= NEAR * max(1.0, e_start) else None
+            if near is not None:
+                X, E, ev, shift = near
+                info["steps"]["newton"] += 1
+                record(k + 1, E, 0.5 * float(E @ E), 1.0, "newton", shift)
+                continue
+            step = _lm_step(S, lin, X, ev, E, P, lm, rho, o)
+            if step is None:
+                return done(False, f"line search failed at iteration {k + 1} (Levenberg-Marquardt step, "
+                                   f"phi = {phi:.3e})", k)
+            X, alpha, rho, shift = step
+            E, ev = S.evaluate(X)
+            info["steps"]["lm"] += 1
+            record(k + 1, E, 0.5 * float(E @ E), alpha, "lm", shift)
+            # a full step lowers the shift (as a trust region grows), to O(|E|) near a solution
+            if alpha == 1.0:
+                shift = min(shift / 3.0, float(np.max(np.abs(E), initial=0.0)))
+            lm = max(shift / _scale(P), LM_MIN)
+            continue
         if o.globalization == "al" and not local:
             delta = _inertia_shift(S, K, _scale(P), delta_last, delta_floor)
             if delta is None:
@@ -477,7 +558,7 @@ def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop) ->
         alpha = 1.0
         Xt = None
         while alpha >= min_step and not delta:  # a corrected direction goes to the merit search
-            Xt = X + alpha * d
+            Xt = S.boxed(X + alpha * d)
             Et, evt = S.evaluate(Xt)
             phit = 0.5 * float(Et @ Et)
             if np.isfinite(phit) and phit <= (1.0 - 2.0 * o.armijo * alpha) * phi:
@@ -575,8 +656,8 @@ def _merit_step(S, X, ev, E, d, rho, o, solve_k=None, alpha_min=1e-12):
     dx = d[:n]
     nlp = S.nlp
     c = ev["c"]
-    lam = X[n:n + m] + d[n:n + m] + S.rz * c
-    lu = X[n + m:] + d[n + m:]
+    lam = np.clip(X[n:n + m] + d[n:n + m] + S.rz * c, -S.box, S.box)
+    lu = np.clip(X[n + m:] + d[n + m:], -S.box, S.box)
     r = S.ru
 
     def parts(xx):
@@ -606,7 +687,7 @@ def _merit_step(S, X, ev, E, d, rho, o, solve_k=None, alpha_min=1e-12):
     while alpha >= alpha_min:
         mt = merit(x + alpha * dx)
         if np.isfinite(mt) and mt <= m0 + o.armijo * alpha * slope:
-            return X + alpha * d, alpha, rho
+            return S.boxed(X + alpha * d), alpha, rho
         if alpha == 1.0 and solve_k is not None and m:  # second-order correction of the full step
             rhs = np.zeros(len(d))
             rhs[n:n + m] = -nlp.constraints(x + dx)
@@ -619,7 +700,7 @@ def _merit_step(S, X, ev, E, d, rho, o, solve_k=None, alpha_min=1e-12):
                 if np.isfinite(ms) and ms <= m0 + o.armijo * slope:
                     Xs = X + d
                     Xs[:n] += p
-                    return Xs, 1.0, rho
+                    return S.boxed(Xs), 1.0, rho
         alpha *= 0.5
     return None
 
