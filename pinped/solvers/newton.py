@@ -55,8 +55,8 @@ class NewtonOptions:
     multiplier_box: the safeguarded restart keeps every multiplier in [-multiplier_box,
     multiplier_box] (units of the multipliers: objective units per constraint unit). It must exceed
     the solution's multipliers (the robustness suite's largest: 120, the double-pendulum swing-up);
-    on muscle pedaling from a 10% perturbation, 10 was too small and 1e4 too loose to converge
-    within the suite's 120 s (docs/robustness.md).
+    on muscle pedaling from a 10% perturbation 100, 300 and 1e3 converged, 10 failed and 1e4 took
+    2048 iterations, past the suite's 120 s (docs/robustness.md).
     """
 
     tol: float = 1e-9
