@@ -5,8 +5,8 @@ import pytest
 
 from pinped.guess import repair_closures
 from pinped.problems.simple_pedaling import simple_pedaling
-from pinped.solvers.newton import (LM_START, LOCAL_DECREASE, NewtonOptions, _lm_step, _merit_step, _near_step, _Saddle,
-                                   solve_newton)
+from pinped.solvers.newton import (LM_START, LOCAL_DECREASE, NewtonOptions, _lm_step, _merit_step,
+                                   _near_step, _Saddle, solve_newton)
 from pinped.transcription import Transcription
 from pinped.transcription.nlp import NLP
 

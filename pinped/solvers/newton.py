@@ -409,7 +409,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     return res2
 
 
-def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop, safeguarded=False) -> SolverResult:
+def _run(nlp, x0, lam0, lam_bounds0, o: NewtonOptions, callback, should_stop,
+         safeguarded=False) -> SolverResult:
     """One run of the iteration of :func:`solve_newton`; ``safeguarded``: the restart's run
     (multipliers boxed, Levenberg-Marquardt steps after a stall)."""
     t0 = time.perf_counter()
