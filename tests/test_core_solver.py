@@ -99,14 +99,20 @@ def test_simple_pedaling_no_odd_even_oscillation():
 
 
 def test_convergence_order_measure():
-    """log|E_k+1| / log|E_k| on the steps from 1e-7 <= |E_k| <= 0.1: quadratic steps read 2, a
-    linear tail reads below 1.8, an exact last step (a QP) reads as the lower bound it gives, and
-    steps from below 1e-7 (rounding) are left out."""
-    assert convergence_order([1.0, 1e-2, 1e-4, 1e-8, 1e-16]) == pytest.approx([2.0, 2.0], abs=1e-12)
-    assert max(convergence_order([1e-1 * 0.5 ** k for k in range(20)])) < 1.1
-    qp = convergence_order([6.4e-2, 3.2e-2, 2.6e-2, 3.6e-15])
-    assert qp[-1] > 8 and qp[0] < 1.3
-    assert convergence_order([1e-3, 1e-6, 1e-8, 1e-14]) == pytest.approx([2.0, 8 / 6], rel=1e-12)
+    """log(E_k+1/E_k) / log(E_k/E_k-1) on the steps from 1e-7 <= |E_k| <= 0.1: quadratic steps read
+    2 whatever their constant, a linear tail reads 1, an exact last step (a QP) reads as the lower
+    bound it gives, and steps from below 1e-7 (rounding) are left out."""
+    for C in (1e-3, 1.0, 10.0):  # E_k+1 = C E_k^2
+        e = [1e-2 / C]
+        while e[-1] > 1e-14:
+            e.append(C * e[-1] ** 2)
+        orders = convergence_order(e)
+        assert orders and orders == pytest.approx([2.0] * len(orders), rel=1e-9), (C, e)
+    assert max(convergence_order([1e-1 * 0.5 ** k for k in range(20)])) == pytest.approx(1.0)
+    qp = convergence_order([1e-1, 6.4e-2, 3.2e-2, 2.6e-2, 3.6e-15])
+    assert qp[-1] > 8 and min(qp) < 1.0
+    assert convergence_order([1e-2, 1e-3, 1e-5, 1e-6, 1e-14]) == pytest.approx([2.0, 0.5, 8.0], rel=1e-12)
+    assert convergence_order([1e-2, 1e-3, 1e-5, 1e-8, 1e-14]) == pytest.approx([2.0, 1.5], rel=1e-12)  # from 1e-8: left out
     assert convergence_order([1e-8, 1e-14]) is None and convergence_order([1.0, 0.5]) is None
 
 

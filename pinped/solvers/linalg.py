@@ -26,8 +26,11 @@ block is indefinite they may still factor (the counts then say so) or break down
 ``method="banded"``: the paper's solve (RCM order, LAPACK's banded LU ``dgbtrf``/``dgbtrs``); it has no
 inertia, so the inertia comes from a second (QDLDL) factorization.
 
-Each solve refines its solution once against the matrix (one extra solve), which recovers the
-accuracy that a factorization without pivoting can lose.
+Each solve refines its solution against the matrix (iterative refinement: one extra solve a pass,
+until the residual is at rounding level or stops falling, at most :data:`REFINE` passes), which
+recovers the accuracy that a factorization without pivoting can lose. Measured on simplified
+pedaling (101 nodes) in scaled variables: one pass left a relative step error of ~1e-3 and the
+Newton iteration converged linearly; three passes restore the quadratic rate.
 """
 from __future__ import annotations
 
@@ -40,7 +43,9 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 METHODS = ("auto", "superlu", "ldl", "banded")
 #: ``method="auto"``: QDLDL up to this many unknowns, SuperLU above
 AUTO_LDL_MAX = 10000
-REFINE = 1  # refinement passes of every solve (against the matrix without its numerical regularization)
+REFINE = 5  # most refinement passes of a solve (against the matrix without its numerical regularization)
+#: refinement stops when the residual is below this times |rhs|_inf
+REFINE_TOL = 1e-14
 
 
 class SingularMatrix(Exception):
@@ -73,20 +78,33 @@ class Factor:
     negative, zero) pivot counts. ``regularization`` (diagonal, or None): the part of the factorized
     matrix's diagonal that only makes the factorization exist; ``solve`` then refines d against the
     matrix without it (two passes), so that d solves the unregularized system wherever that one is
-    nonsingular."""
+    nonsingular; ``refinements`` counts the passes of all solves."""
 
     def __init__(self, U, solve_raw, inertia, regularization=None):
         self._U, self._solve, self.inertia = U, solve_raw, inertia
         self.regularization = regularization
+        self._diag = U.diagonal()
+        self.refinements = 0
+
+    def _residual(self, r, d):
+        U, reg = self._U, self.regularization
+        res = r - (U @ d + U.T @ d - self._diag * d)
+        return res if reg is None else res + reg * d
 
     def solve(self, r):
-        U, reg = self._U, self.regularization
         d = self._solve(r)
+        res = self._residual(r, d)
+        size, floor = np.max(np.abs(res), initial=0.0), REFINE_TOL * np.max(np.abs(r), initial=0.0)
         for _ in range(REFINE):
-            res = r - (U @ d + U.T @ d - U.diagonal() * d)
-            if reg is not None:
-                res += reg * d
-            d = d + self._solve(res)
+            if not size > floor:
+                break
+            d_new = d + self._solve(res)
+            res_new = self._residual(r, d_new)
+            size_new = np.max(np.abs(res_new), initial=0.0)
+            self.refinements += 1
+            if not size_new < size:  # no longer falling: keep the better one
+                break
+            d, res, size = d_new, res_new, size_new
         if not np.all(np.isfinite(d)):
             raise SingularMatrix("non-finite solution of the Newton system")
         return d

@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..transcription.scaling import ScaledNLP
 from .linalg import SingularMatrix, SymmetricSolver
 from .saddle import SaddleSystem
 
@@ -96,6 +97,9 @@ class NewtonOptions:
     armijo: sufficient-decrease constant; min_step: smallest step of the line search.
     check_inertia: at convergence, check that the Newton matrix has the inertia of a minimum.
     verbose: log every iteration at INFO level (logger ``pinped.solvers.newton``).
+    scaling: iterate on the NLP in units of each variable's typical magnitude at x0
+    (``nlp.variable_scale(x0)``, :mod:`pinped.transcription.scaling`); the history's |E|, ``tol``
+    and ``delta`` are then in scaled units (the constraints keep theirs).
     """
 
     tol: float = 1e-9
@@ -110,6 +114,7 @@ class NewtonOptions:
     min_step: float = 1e-8
     check_inertia: bool = True
     verbose: bool = True
+    scaling: bool = True
 
 
 #: a step shorter than this is tried once more with a larger primal shift (the longer step is kept)
@@ -151,21 +156,30 @@ class _State:
     E: np.ndarray  # KKT residual (eq. 17)
     k: int = 0
     delta_last: float = 0.0  # the last curvature shift (beyond the tiny one)
-    local: bool = False  # the last step was a full step that halved |E|_inf
+    local: bool = False  # the last step was a full step that halved |E|_inf (scaled)
+    units: np.ndarray | None = None  # E * units is E in the NLP's own units (None: the same)
+
+    @property
+    def e_scaled(self):
+        """|E|_inf of the iterated (scaled) system: the globalization's measure."""
+        return float(np.max(np.abs(self.E), initial=0.0))
 
     @property
     def e_inf(self):
-        return float(np.max(np.abs(self.E), initial=0.0))
+        """|E|_inf in the NLP's own units: the stopping test and the history."""
+        E = self.E if self.units is None else self.E * self.units
+        return float(np.max(np.abs(E), initial=0.0))
 
 
 class _Run:
     """One run of :func:`solve_newton`: the system, the factorization, the filter, the clock and
     the record."""
 
-    def __init__(self, nlp, o: NewtonOptions, callback):
+    def __init__(self, nlp, o: NewtonOptions, callback, r_u=None, units=None):
         self.o, self.callback = o, callback
+        self.units = units
         self.t0 = time.perf_counter()
-        self.S = SaddleSystem(nlp, o.r_u)
+        self.S = SaddleSystem(nlp, o.r_u if r_u is None else r_u)
         self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver)
         self.filter = []  # (theta, f) pairs no accepted point may be dominated by
         self.theta_max = self.theta_min = None
@@ -179,7 +193,7 @@ class _Run:
 
     def state(self, X, k=0, delta_last=0.0):
         ev = self.S.evaluate(X[:self.S.n])
-        return _State(X, ev, self.S.kkt_residual(X, ev), k, delta_last)
+        return _State(X, ev, self.S.kkt_residual(X, ev), k, delta_last, units=self.units)
 
     def record(self, st, alpha, kind, delta=0.0, mu=0.0):
         rec = dict(iter=st.k, E_inf=st.e_inf, phi=0.5 * float(st.E @ st.E), step=alpha, kind=kind,
@@ -241,7 +255,7 @@ def _direction(run, st, hv, delta_min=0.0):
     # the first curvature shift: IPOPT's delta_init far from a solution, |E|_inf near one (as a
     # Levenberg-Marquardt shift: it keeps the quadratic rate where the reduced Hessian is nearly
     # singular; Yamashita & Fukushima 2001)
-    first_shift = min(o.delta_init * scale, max(st.e_inf, 100 * tiny))
+    first_shift = min(o.delta_init * scale, max(st.e_scaled, 100 * tiny))
     # after a shifted step, start from a third of it (IPOPT starts from 0 every time: each trial
     # costs a factorization); a local step (the last full step halved |E|) starts unshifted
     delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else 0.0, tiny, delta_min)
@@ -406,15 +420,35 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     phi, step, kind, delta, mu, time_s). ``should_stop()`` returning True ends the run cleanly
     (Ctrl-C). ``info["timing"]`` holds the seconds spent in assembly, factorization and solves;
     ``info["steps"]`` counts full and damped steps, inertia corrections, second-order corrections,
-    restoration steps and factorizations."""
+    restoration steps and factorizations; ``info["scaling"]`` the range of the variable scaling."""
     o = options or NewtonOptions()
     if o.globalization not in ("filter", "none"):
         raise ValueError(f"globalization '{o.globalization}': expected 'filter' or 'none'")
-    run = _Run(nlp, o, callback)
+    x0 = np.asarray(x0, float)
+    lam0 = np.zeros(nlp.m) if lam0 is None else np.asarray(lam0, float)
+    nb = len(nlp.bound_rows()[0])
+    lam_bounds0 = np.zeros(nb) if lam_bounds0 is None else np.asarray(lam_bounds0, float)
+    scale = np.asarray(nlp.variable_scale(x0), float) if o.scaling else np.ones(nlp.n)
+    if not np.all(np.isfinite(scale)) or np.all(scale == 1.0):
+        return _solve(nlp, np.concatenate([x0, lam0, lam_bounds0]), o, callback, should_stop)
+    scaled = ScaledNLP(nlp, scale)
+    # r_u per bound row in scaled units, so that the active set (nu + r_u G < 0) is the unscaled one
+    kb = nlp.bound_rows()[0]
+    r_u = o.r_u * scale[kb] ** 2
+    units = np.concatenate([1.0 / scale, np.ones(nlp.m), scale[kb]])
+    res = _solve(scaled, np.concatenate([x0 / scale, lam0, scaled.bound_multipliers_to_scaled(lam_bounds0)]), o,
+                 callback, should_stop, r_u, units)
+    res.x = res.x * scale
+    res.lam_bounds = scaled.bound_multipliers_from_scaled(res.lam_bounds)
+    res.info["scaling"] = dict(min=float(scale.min()), max=float(scale.max()))
+    return res
+
+
+def _solve(nlp, X, o, callback, should_stop, r_u=None, units=None) -> SolverResult:
+    """The iteration of :func:`solve_newton` on ``nlp`` from X = (x, lam, nu); ``r_u``: per bound
+    row (default ``o.r_u``); ``units``: E * units is the KKT residual in the unscaled NLP's units."""
+    run = _Run(nlp, o, callback, r_u, units)
     S = run.S
-    X = np.concatenate([np.asarray(x0, float),
-                        np.zeros(S.m) if lam0 is None else np.asarray(lam0, float),
-                        np.zeros(S.p) if lam_bounds0 is None else np.asarray(lam_bounds0, float)])
     st = run.state(X)
     theta0 = S.violation(st.ev)
     run.theta_max, run.theta_min = 1e4 * max(1.0, theta0), 1e-4 * max(1.0, theta0)
@@ -454,9 +488,9 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
                             f"(|E|_inf = {st.e_inf:.3e}, delta = {delta:.1e})")
         Xn, alpha, kind = found
         curvature = delta > tiny
-        e_old = st.e_inf
+        e_old = st.e_scaled
         st = run.state(Xn, st.k + 1, delta if curvature else 0.0)
-        st.local = alpha == 1.0 and st.e_inf <= 0.5 * e_old
+        st.local = alpha == 1.0 and st.e_scaled <= 0.5 * e_old
         run.steps["full" if alpha == 1.0 else "damped"] += 1
         run.steps["corrected"] += curvature
         run.steps["soc"] += kind == "soc"

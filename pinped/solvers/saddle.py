@@ -49,14 +49,15 @@ class SaddleSystem:
 
     The Newton matrix is assembled into one fixed upper-triangular CSC pattern (computed once here,
     with every bound row present); each assembly only writes values (``np.bincount`` over
-    precomputed positions). ``r_u``: the inequality augmentation of the KKT residual (eq. 14-16)."""
+    precomputed positions). ``r_u``: the inequality augmentation of the KKT residual (eq. 14-16),
+    one number or one per bound row."""
 
     def __init__(self, nlp, r_u=0.01):
         self.nlp = nlp
-        self.r_u = float(r_u)
         self.n, self.m = n, m = nlp.n, nlp.m
         self.bk, self.bs, self.bb = nlp.bound_rows()
         self.p = p = len(self.bk)
+        self.r_u = np.broadcast_to(np.asarray(r_u, float), (p,)).copy()
         self.N = N = n + m + p
         hr, hc = np.asarray(nlp.hess_rows), np.asarray(nlp.hess_cols)
         jr, jc = np.asarray(nlp.jac_rows), np.asarray(nlp.jac_cols)
@@ -119,7 +120,7 @@ class SaddleSystem:
         Jacobian of ``ev``, the active bound rows, dual regularization mu and primal shift delta."""
         n, m = self.n, self.m
         primal = np.full(n, float(delta))
-        np.add.at(primal, self.bk[active], self.r_u)
+        np.add.at(primal, self.bk[active], self.r_u[active])
         dvals = np.concatenate([primal, np.full(m, -float(mu)), np.where(active, -float(mu), -1.0 / self.r_u)])
         vals = np.concatenate([hess_values, ev.jac_values, np.where(active, self.bs, 0.0), dvals])
         data = np.bincount(self._pos, weights=vals, minlength=self.nnz)

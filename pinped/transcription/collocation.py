@@ -376,6 +376,13 @@ class Transcription(NLP):
         W = self.W(x)
         return {name: float(weight * np.sum(np.asarray(f(W, self.P)))) for name, weight, f in self._goal_funs}
 
+    def variable_scale(self, x):
+        """One factor per variable kind (a column of the node layout): max(1, largest |value| of
+        that kind over the nodes of x), tiled over the nodes; e.g. the pedal forces' factor is
+        their peak in newtons, the excitations' 1."""
+        W = np.abs(np.asarray(x, float).reshape(self.N, self.nw))
+        return np.tile(np.maximum(1.0, W.max(axis=0)), self.N)
+
     def variable_name(self, i):
         """'name@node' of decision variable i."""
         k, j = divmod(int(i), self.nw)

@@ -39,6 +39,12 @@ class NLP:
         b = np.concatenate([self.x_lb[lo], self.x_ub[hi]])
         return k, s, b
 
+    def variable_scale(self, x) -> np.ndarray:
+        """Typical magnitude of each variable near x, (n,) >= 1 (the Newton method's variable
+        scaling, :mod:`pinped.transcription.scaling`); subclasses that know which variables are
+        of one kind return one factor per kind. The generic NLP: no scaling (ones)."""
+        return np.ones(self.n)
+
     def variable_name(self, i) -> str:
         """A readable name of x[i] (for messages); subclasses name their layout."""
         return f"x[{int(i)}]"
