@@ -16,7 +16,7 @@ import warnings
 
 import click
 
-from . import __version__
+from .commands.root import main
 from .errors import PinpedError
 
 #: modules that add sub-commands to ``main`` (each owns its commands)
@@ -25,10 +25,6 @@ COMMAND_MODULES = ("pinped.commands.bench", "pinped.commands.play", "pinped.comm
                    "pinped.commands.model")
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, "--version", "-V", prog_name="pinped", message="%(prog)s %(version)s")
-def main():
-    """pinped: predictive neuromuscular optimal control by second-order direct collocation."""
 
 
 class Interrupt:

@@ -55,18 +55,14 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 import time
 import warnings
 from dataclasses import dataclass
 from typing import Callable
 
-import click
 import numpy as np
 
-from ..commands.bench import bench
 from ..errors import InputError, ProblemError
-from ..io import atomic
 
 #: wall-time cap per run (s): full suite, --quick. A safety net only: the outcome of a run is decided
 #: by the iteration cap, so that a loaded machine does not change who converged
@@ -449,7 +445,7 @@ def csv_text(rows):
     return buf.getvalue()
 
 
-def _fmt_row(r):
+def format_row(r):
     order = f"{r['convergence_order']:.2f}" if r["convergence_order"] != "" else "-"
     mark = "ok" if r["converged"] else "FAIL"
     flags = (" saddle" if r["saddle"] is True else "") + (" capped" if r["capped"] else "") + \
@@ -460,7 +456,7 @@ def _fmt_row(r):
 
 def table_text(rows):
     head = f"{'problem':<17} {'guess':<15} {'solver':<23} {'conv':<4} {'iter':>5} {'wall_s':>8} {'objective':>13} {'order':>5}"
-    return "\n".join([head] + [_fmt_row(r) for r in rows])
+    return "\n".join([head] + [format_row(r) for r in rows])
 
 
 def summary_text(rows, solvers=SOLVERS):
@@ -498,44 +494,3 @@ def targets(rows, a="pinped", b="ipopt"):
     problems = sorted({p for p, _ in both})
     return dict(pairs=len(both), ipopt_only=only_b, overall=gmean(both) if both else None,
                 per_problem={p: gmean([k for k in both if k[0] == p]) for p in problems})
-
-
-@bench.command("robustness")
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
-@click.option("--quick", is_flag=True, help=f"CI-sized run: fewer nodes, {QUICK_CAP_S:g} s cap per run")
-@click.option("--problems", "problem_names", default=None,
-              help=f"comma-separated subset of {', '.join(CASES)} [default: all]")
-@click.option("--max-time", type=float, default=None,
-              help=f"wall-time cap per run, s [default: {FULL_CAP_S:g}; --quick: {QUICK_CAP_S:g}]")
-def robustness_cmd(out, quick, problem_names, max_time):
-    """Convergence suite: every problem x initial guess x solver (pinped's globalization variants
-    and IPOPT); writes DIR/robustness.csv and DIR/summary.json and prints success rates and median
-    iterations per solver."""
-    names = [s.strip() for s in problem_names.split(",") if s.strip()] if problem_names else list(CASES)
-    unknown = [n for n in names if n not in CASES]
-    if unknown:
-        raise InputError(f"--problems: unknown problem(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
-    cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
-    if not cap > 0:
-        raise InputError(f"--max-time {cap}: need a positive number of seconds")
-    click.echo(f"caps per run (every solver): {MAX_ITER} iterations, wall time {cap:g} s")
-    rows, notes = [], {}
-
-    def echo(row, reference=False):
-        click.echo(("reference " if reference else "") + _fmt_row(row))
-
-    for name in names:
-        case = CASES[name]
-        nodes = case.quick_nodes if quick else case.nodes
-        click.echo(f"== {name}, {nodes} nodes")
-        case_rows, notes[name] = run_case(case, nodes, cap, echo=echo)
-        notes[name]["nodes"] = nodes
-        rows += case_rows
-        atomic.write_text(os.path.join(out, "robustness.csv"), csv_text(rows))  # partial results survive
-    atomic.write_json(os.path.join(out, "summary.json"), {
-        "solvers": summary(rows), "targets": targets(rows), "problems": notes, "cap_s": cap, "max_iter": MAX_ITER,
-        "guesses": list(GUESSES),
-        "perturbation_seed": PERTURBATION_SEED, "quick": bool(quick)})
-    click.echo(table_text(rows))
-    click.echo(summary_text(rows))
-    click.echo(f"results in {out}/ (robustness.csv, summary.json)")

@@ -23,10 +23,8 @@ import io
 import pstats
 import time
 
-import click
 import numpy as np
 
-from ..commands.bench import bench
 from ..errors import InputError
 from ..io import atomic
 from ..solvers.ipopt import CALLBACKS, TimedNLP
@@ -166,7 +164,7 @@ def _callees(st, path_end, func, total, top=5) -> list:
     return out
 
 
-def _parse_options(pairs):
+def parse_options(pairs):
     opts = {}
     for pair in pairs:
         key, sep, val = pair.partition("=")
@@ -197,10 +195,10 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows.
     ``multipliers``: "default" (each solver's: zero / IPOPT's least squares) or "guess" (both start
     from the multipliers of the guess, which must then be a Solution of this NLP)."""
-    from ..solvers.ipopt import _cyipopt
+    from ..solvers.ipopt import require_cyipopt
     from ..transcription import Transcription
 
-    _cyipopt()  # fail early when IPOPT is missing
+    require_cyipopt()  # fail early when IPOPT is missing
     ipopt_opts = dict(ipopt_opts or {})
     entry, prob = _load(problem, nodes)
     nlp = Transcription(prob)
@@ -251,23 +249,3 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
              + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
     echo(f"Results in {out}/solvers.csv; pinped profile in {out}/profile_pinped.txt.")
     return rows
-
-
-@bench.command("solvers")
-@click.option("--problem", required=True, help="registry problem: simple-pedaling, pedaling")
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
-@click.option("--nodes", type=int, default=None, help="number of time nodes (default: the problem's)")
-@click.option("--tol", type=float, default=1e-9, show_default=True, help="pinped |E|_inf tolerance = IPOPT tolerances")
-@click.option("--max-iter", type=int, default=200, show_default=True)
-@click.option("--repeat", type=int, default=3, show_default=True, help="runs per solver (fastest is reported)")
-@click.option("--ipopt-option", "ipopt_option", multiple=True, metavar="KEY=VALUE",
-              help="extra IPOPT option for both IPOPT runs (repeatable), e.g. mu_strategy=adaptive")
-@click.option("--multipliers", type=click.Choice(["default", "guess"]), default="default", show_default=True,
-              help="initial multipliers: each solver's default, or the guess's (a Solution, e.g. pedaling's continuation)")
-def solvers_cmd(problem, out, nodes, tol, max_iter, repeat, ipopt_option, multipliers):
-    """pinped's Newton solver against IPOPT on the same NLP; writes DIR/solvers.csv and
-    DIR/profile_pinped.txt and prints the wall-time ratios."""
-    rows = run_bench(problem, out, nodes, tol, max_iter, repeat, _parse_options(ipopt_option), click.echo,
-                     multipliers)
-    if not all(r["converged"] for r in rows):
-        raise SystemExit(1)

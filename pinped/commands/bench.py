@@ -1,14 +1,15 @@
-"""``pinped bench ...``: benchmarks (scaling study, solver comparison, robustness suite).
-Each benchmark module under :mod:`pinped.bench` adds its own sub-command to this group; the modules
-are imported only when a ``bench`` sub-command is looked up, so ``pinped --help`` stays fast."""
+"""``pinped bench ...``: benchmarks (scaling study, solver comparison, robustness suite, iteration
+cost). The commands live in ``pinped.commands.bench_*``, one module per benchmark of
+:mod:`pinped.bench` (which knows nothing of click); they are imported only when a ``bench``
+sub-command is looked up, so ``pinped --help`` stays fast."""
 import importlib
 
 import click
 
-from ..cli import main
+from .root import main
 
-BENCH_MODULES = ("pinped.bench.scaling", "pinped.bench.solvers", "pinped.bench.robustness",
-                "pinped.bench.iteration")
+BENCH_MODULES = ("pinped.commands.bench_scaling", "pinped.commands.bench_solvers",
+                 "pinped.commands.bench_robustness", "pinped.commands.bench_iteration")
 
 
 class LazyBenchGroup(click.Group):

@@ -1,7 +1,7 @@
 """``pinped model bicycle-rider``: generate the bicycle-rider with bike-fit parameters, checked."""
 import click
 
-from ..cli import main
+from .root import main
 from ..bike_fit import LIMITS, PARAMETERS, UNITS, BikeFit
 
 HELP = {"seat_height": "hip joint centres above the crank axis",

@@ -1,7 +1,7 @@
 """``pinped models``: the models shipped inside the package and where they are."""
 import click
 
-from ..cli import main
+from .root import main
 
 
 @main.command("models")

@@ -1,7 +1,7 @@
 """``pinped play DIR``: play a solved motion in the browser (meshcat), live or as an HTML file."""
 import click
 
-from ..cli import main
+from .root import main
 
 
 @main.command("play")

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import click
 
-from ..cli import main
+from .root import main
 from ..errors import InputError
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..cli import main
+from .root import main
 from ..errors import InputError
 
 #: sweep.csv columns the printed table shows after the swept parameters

@@ -4,7 +4,7 @@ import math
 
 import click
 
-from ..cli import main
+from .root import main
 
 
 @main.command("verify")

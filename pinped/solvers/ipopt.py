@@ -40,7 +40,7 @@ STATUS_NAMES = {
 _INF = 1e20
 
 
-def _cyipopt():
+def require_cyipopt():
     try:
         import cyipopt
     except ImportError:
@@ -157,7 +157,7 @@ def solve_ipopt(nlp, x0, options=None, callback=None, should_stop=None, report_r
     ``report_residual``, ``E_inf_newton``: pinped's |E|_inf (eq. 17, r_z = 0, r_u = 1) at IPOPT's
     final point and multipliers (one more evaluation of c, J and grad f, after ``wall_time_s``).
     """
-    cyipopt = _cyipopt()
+    cyipopt = require_cyipopt()
     t0 = time.perf_counter()
     opts = ipopt_options(options)
     warm = lam0 is not None
