@@ -25,8 +25,9 @@ LAYERS = (
     ("outputs", ("pinped.viz",),
      "figures, meshcat playback"),
     ("applications", ("pinped.pipeline", "pinped.problems", "pinped.bench", "pinped.sweep",
-                      "pinped.verify", "pinped.result_figures", "pinped.shooting"),
-     "ready-made problems with guesses and continuations, the solve pipeline, benchmarks, sweeps"),
+                      "pinped.verify", "pinped.result_figures", "pinped.shooting", "pinped.model.bicycle"),
+     "ready-made problems with guesses and continuations, the bicycle-rider generator (fitted to the "
+     "pedaling problem), the solve pipeline, result figures, benchmarks, sweeps"),
     ("cli", ("pinped.cli", "pinped.commands", "pinped.__main__"),
      "the pinped command; the only layer that imports click"),
 )

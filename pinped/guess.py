@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ProblemError
-from .model.kinematics import closure_rates_function, solve_closure
+from .model.kinematics import solve_closure
 
 
 def kinematic_guess(problem, q_ind, v_ind=None, qdd_ind=None, x=None):
@@ -26,7 +26,8 @@ def kinematic_guess(problem, q_ind, v_ind=None, qdd_ind=None, x=None):
     v_ind = np.gradient(q_ind, t, axis=0) if v_ind is None else np.asarray(v_ind, float).reshape(N, len(ind))
     qdd_ind = np.gradient(v_ind, t, axis=0) if qdd_ind is None else np.asarray(qdd_ind, float).reshape(N, len(ind))
     W = np.zeros((N, lay.size)) if x is None else np.array(x, float).reshape(N, lay.size)
-    fun = closure_rates_function(model) if model.loops else None
+    fun = problem.functions.closure_rates if model.loops else None
+    closure = problem.functions.closure if model.loops else None
     B = np.zeros((model.nq, lay.nt))
     for j, tq in enumerate(problem.torques):
         B[model.coordinate_index(tq.coordinate), j] = 1.0
@@ -39,7 +40,7 @@ def kinematic_guess(problem, q_ind, v_ind=None, qdd_ind=None, x=None):
         v[ind], a[ind] = v_ind[k], qdd_ind[k]
         Jt = np.zeros((model.nq, 0))
         if fun is not None:
-            q, res = solve_closure(model, q)
+            q, res = solve_closure(model, q, closure=closure)
             if res > 1e-8:
                 raise ProblemError(f"{model.where}: loop closures cannot be satisfied at node {k} "
                                    f"(t = {t[k]:.4g} s, residual {res:.2e} m); the requested motion leaves the workspace")
@@ -64,9 +65,7 @@ def kinematic_guess(problem, q_ind, v_ind=None, qdd_ind=None, x=None):
 
 
 def _muscle_torque_guess(problem, q, v, activation):
-    from .muscles.dynamics import muscle_torque_function
-
-    f = muscle_torque_function(problem.model)
+    f = problem.functions.muscle_torques
     return np.asarray(f(q, v, np.full(len(problem.model.muscles), activation))).ravel()
 
 
@@ -117,7 +116,7 @@ def repair_closures(problem, x0, move_independent=False):
         raise ProblemError(f"initial guess: {len(bad)} values are not finite (the first: '{lay.names[j]}' at node {k})")
     if not model.loops:
         return W.ravel(), 0.0
-    fun = closure_rates_function(model)
+    fun, closure = problem.functions.closure_rates, problem.functions.closure
     ind = model.independent
     dep = [i for i in range(model.nq) if i not in ind]
     worst = 0.0
@@ -131,11 +130,11 @@ def repair_closures(problem, x0, move_independent=False):
             if start is not None:
                 trial = np.array(start, float)
                 trial[ind] = q[ind]
-                q_new, res_q = solve_closure(model, trial)
+                q_new, res_q = solve_closure(model, trial, closure=closure)
                 if res_q <= CLOSURE_TOL:
                     break
         if res_q > CLOSURE_TOL and move_independent:  # out of the workspace: move every coordinate
-            q_new, res_q = solve_closure(model, q, fixed=())
+            q_new, res_q = solve_closure(model, q, fixed=(), closure=closure)
         q = q_new
         if res_q > CLOSURE_TOL:
             raise ProblemError(f"initial guess: the loop closures cannot be satisfied at node {k} (t = "

@@ -23,6 +23,7 @@ import numpy as np
 
 from .errors import PinpedError, ProblemError
 from .goals import Goal, NodeSymbols
+from .model.functions import ModelFunctions
 
 _AXIS_NAMES = "xyz"
 #: most time nodes a problem may have
@@ -32,7 +33,9 @@ BYTES_PER_UNKNOWN = 2900
 
 
 class NodeLayout:
-    """Names and offsets of the variables of one node, in order: q, v, qdd, f, a, adot, u."""
+    """Names and offsets of the variables of one node, in order: q, v, qdd, f, a, adot, u.
+    Frozen: its attributes cannot be set once it is built (:attr:`Problem.layout` builds one per
+    set of actuators)."""
 
     def __init__(self, model, torque_names, muscle_names):
         self.model = model
@@ -60,6 +63,12 @@ class NodeLayout:
         self.u_muscle = slice(o + self.nt, o + self.nt + self.nm)
         self.size = o + self.nt + self.nm
         self.control_indices = list(range(self.u.start, self.u.stop))
+        self._frozen = True
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"NodeLayout is frozen: cannot set '{name}'")
+        object.__setattr__(self, name, value)
 
     def index(self, name: str) -> int:
         try:
@@ -105,6 +114,11 @@ class Problem:
 
     ``quadrature`` integrates the cost: ``"trapezoid"`` (default, matches the trapezoidal defects)
     or ``"simpson"`` (eq. 9 of Kaplan & Heegaard 2001; needs an odd node count).
+
+    Only the declared fields can be set (a misspelt or ad-hoc attribute is an AttributeError);
+    what a ready-made problem records about itself goes in ``setup``. ``functions`` holds the
+    model's compiled CasADi functions (:class:`~pinped.model.functions.ModelFunctions`), made
+    once per problem.
     """
 
     model: object
@@ -124,8 +138,19 @@ class Problem:
     urdf_damping: bool = True
     #: bound the coordinates by the URDF's <limit> (Model.urdf_limits)
     urdf_limits: bool = False
+    #: settings of a ready-made problem (e.g. the pedaling problem's
+    #: :class:`~pinped.problems.pedaling.PedalingSetup`); None for a problem built by hand
+    setup: object = None
+    functions: ModelFunctions = field(init=False, repr=False, compare=False)
+    _layout: tuple = field(default=None, init=False, repr=False, compare=False)
+
+    def __setattr__(self, name, value):
+        if name not in self.__dataclass_fields__:
+            raise AttributeError(f"Problem has no field '{name}' (problem-specific settings go in Problem.setup)")
+        object.__setattr__(self, name, value)
 
     def __post_init__(self):
+        self.functions = ModelFunctions(self.model)
         if not (isinstance(self.nodes, (int, np.integer)) and not isinstance(self.nodes, bool)
                 and self.nodes >= 3):
             raise ProblemError(f"nodes = {self.nodes!r}: need an integer >= 3")
@@ -213,7 +238,12 @@ class Problem:
 
     @property
     def layout(self) -> NodeLayout:
-        return NodeLayout(self.model, [t.name for t in self.torques], self.muscle_names)
+        """The frozen :class:`NodeLayout` of one node, built once and rebuilt only when the
+        actuators (torques, muscles) change."""
+        key = (tuple(t.name for t in self.torques), tuple(self.muscle_names))
+        if self._layout is None or self._layout[0] != key:
+            self._layout = (key, NodeLayout(self.model, list(key[0]), list(key[1])))
+        return self._layout[1]
 
     @property
     def times(self) -> np.ndarray:

@@ -53,8 +53,7 @@ class _Dynamics:
     """Right-hand side of the forward dynamics of a problem's model under given node controls."""
 
     def __init__(self, problem, time, controls):
-        from .model.kinematics import closure_rates_function
-        from .muscles.dynamics import activation_rate, muscle_torque_function
+        from .muscles.dynamics import activation_rate
 
         model, lay = problem.model, problem.layout
         self.model, self.lay, self.n, self.nm = model, lay, model.nq, lay.nm
@@ -64,10 +63,10 @@ class _Dynamics:
         for j, tq in enumerate(problem.torques):
             self.B[model.coordinate_index(tq.coordinate), j] = 1.0
         self.data = model.pin.createData()
-        self.rates = closure_rates_function(model) if model.loops else None
+        self.rates = problem.functions.closure_rates if model.loops else None
         self.muscles = bool(self.nm)
         if self.muscles:
-            self.tau_m = muscle_torque_function(model)
+            self.tau_m = problem.functions.muscle_torques
             u, a = ca.SX.sym("u", self.nm), ca.SX.sym("a", self.nm)
             self.adot = ca.Function("adot", [u, a], [activation_rate(model, u, a)])
         self.loads = problem.load_function()

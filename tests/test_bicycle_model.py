@@ -15,7 +15,7 @@ from fd import assert_matches_fd
 from pinped.goals import Effort
 from pinped.model import load_model
 from pinped.model.kinematics import closure_function, solve_closure
-from pinped.muscles.path import path_function
+from pinped.model.functions import muscle_path_function as path_function
 from pinped.muscles.spec import FixedPoint
 from pinped.problem import Problem
 from pinped.transcription import Transcription

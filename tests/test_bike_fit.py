@@ -74,7 +74,7 @@ def test_segment_scale_scales_the_segment_and_its_muscles():
     assert np.allclose(model.pin.inertias[jid].lever, 1.04 * shipped.pin.inertias[jid].lever)
     # a shank muscle's fibre and tendon grow with its musculotendon length at the upright pose; a
     # muscle that does not cross the shank keeps them
-    from pinped.muscles.path import path_function
+    from pinped.model.functions import muscle_path_function as path_function
 
     L0 = np.asarray(path_function(shipped)(np.zeros(shipped.nq))[0]).ravel()
     L1 = np.asarray(path_function(model)(np.zeros(model.nq))[0]).ravel()

@@ -13,7 +13,7 @@ from pinped.errors import InputError
 from pinped.solution import Solution
 from pinped.viz import figures
 from pinped.viz.emg import GROUPS, read_emg
-from pinped.viz.results import goal_references, newton_pattern, rebuild_problem
+from pinped.result_figures import goal_references, newton_pattern, rebuild_problem
 
 MUSCLES = [f"{name}_{side}" for side in "rl" for _, name in GROUPS]
 
@@ -120,14 +120,14 @@ def test_pedal_angles_against_the_pedaling_reference():
     from pinped import goals
     from pinped.model import load_model
     from pinped.problems.pedaling import build
-    from pinped.viz.results import pedal_angle_series
+    from pinped.result_figures import pedal_angle_series
 
     model = load_model(MODELS / "bicycle_rider.urdf")
     sol = kinematic_solution("bicycle_rider.urdf", muscles=[m.name for m in model.muscles])
     problem = build(nodes=21, cycles=1, model=model)
     series = pedal_angle_series(problem, sol)
     q = {c: sol.q[:, i] for i, c in enumerate(sol.coordinate_names)}
-    ref = goals.fourier(problem.pedaling.reference)
+    ref = goals.fourier(problem.setup.reference)
     for side, shift in (("r", 0.0), ("l", np.pi)):
         values, reference = series[f"pedal angle {side}"]
         assert np.allclose(values, q[f"hip_{side}"] + q[f"knee_{side}"] + q[f"ankle_{side}"], atol=1e-14)
@@ -245,7 +245,7 @@ def test_published_emg_is_the_default_overlay():
     """Without --emg the activation figure shows the shipped on/off table: one grey span per burst
     (two for a burst through 0 deg) of the groups the leg has; none for a leg without them."""
     from pinped.viz.emg import LITERATURE
-    from pinped.viz.results import literature_emg_for
+    from pinped.result_figures import literature_emg_for
 
     sol = muscle_solution()
     emg = literature_emg_for(sol)

@@ -1,6 +1,7 @@
 """The muscle library: Hill curves, eq. 26 assembly, activation dynamics (eq. 27-29), path
 derivatives, and validation of the <pinped:muscle> elements."""
 import csv
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -12,11 +13,11 @@ import pytest
 from fd import assert_matches_fd
 from pinped.errors import ModelError
 from pinped.model import load_model
+from pinped.model.functions import ModelFunctions
+from pinped.model.functions import muscle_path_function as path_function
 from pinped.model.kinematics import SymbolicKinematics
 from pinped.muscles import curves
-from pinped.muscles.dynamics import (ACTIVATION_BLEND, activation_rate, muscle_torque_function,
-                                     muscle_torques, tendon_force)
-from pinped.muscles.path import path_function
+from pinped.muscles.dynamics import ACTIVATION_BLEND, activation_rate, muscle_torques, tendon_force
 
 MODEL = Path(__file__).resolve().parent.parent / "models" / "bicycle_rider.urdf"
 REFERENCE = Path(__file__).resolve().parent / "data" / "reference"  # vendored, see its README.md
@@ -78,7 +79,7 @@ def test_tendon_force_isometric_and_vmax(model):
 def test_muscle_torques_are_moment_arm_times_force(model):
     """tau = R^T F with OpenSim's signs: VAS extends the knee (tau_knee > 0), HAMS extends the hip,
     TA dorsiflexes, SOL plantarflexes; one muscle active at a time, at rest (v = 0)."""
-    f = muscle_torque_function(model)
+    f = ModelFunctions(model).muscle_torques
     q = model.reference_pose
     l, R = (np.asarray(x) for x in path_function(model)(q))
     names = [m.name for m in model.muscles]
@@ -133,10 +134,15 @@ def test_muscle_torque_derivatives_fd(model):
     assert_matches_fd(out[1], lambda zz: np.asarray(F(zz)[0]).ravel(), z0, what="d tau / d(q, v, a)")
     assert_matches_fd(out[3], lambda zz: np.asarray(F(zz)[2]).ravel(), z0, h=1e-5,
                       what="d2 (lam . tau) / d(q, v, a)2")
-    # the cached Function gives the same torques
-    np.testing.assert_allclose(np.asarray(muscle_torque_function(model)(z0[:n], z0[n:2 * n], z0[2 * n:])).ravel(),
+    # the compiled Function of ModelFunctions gives the same torques, built once per object; the
+    # model itself holds no cache (frozen)
+    fns = ModelFunctions(model)
+    np.testing.assert_allclose(np.asarray(fns.muscle_torques(z0[:n], z0[n:2 * n], z0[2 * n:])).ravel(),
                                out[0].ravel(), rtol=1e-12, atol=1e-9)
-    assert muscle_torque_function(model) is muscle_torque_function(model)
+    assert fns.muscle_torques is fns.muscle_torques
+    assert not [k for k in vars(model) if k.startswith("_")]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        model.muscles = ()
 
 
 # ---- activation dynamics ----------------------------------------------------------------------------

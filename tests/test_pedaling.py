@@ -149,12 +149,12 @@ def test_kinematic_guess_is_consistent():
     W = x0.reshape(p.nodes, -1)
     lay = p.layout
     assert W[:, lay.a].min() >= 0.01 - 1e-9 and W[:, lay.a].max() <= 1 + 1e-9
-    ref = fourier(p.pedaling.reference)
+    ref = fourier(p.setup.reference)
     ix = p.model.coordinate_index
     th = W[:, lay.q][:, ix("crank")]
     beta_r = sum(W[:, lay.q][:, ix(f"{j}_r")] for j in ("hip", "knee", "ankle"))
     np.testing.assert_allclose(beta_r, [float(ref(t)) for t in th], atol=2e-3)  # ankle Fourier fit, rad
-    np.testing.assert_allclose(th, p.pedaling.omega * p.times, rtol=1e-14)
+    np.testing.assert_allclose(th, p.setup.omega * p.times, rtol=1e-14)
 
 
 def test_reduced_solve_meets_the_targets():
@@ -194,7 +194,7 @@ def test_work_follows_from_the_load_and_the_crank_angle():
     e = sol.extra
     assert e["work_last_cycle_J"] == pytest.approx(120 / (2 * np.pi) * turned, rel=1e-12)
     assert e["revolutions_last_cycle"] == pytest.approx(turned / (2 * np.pi), rel=1e-12)
-    assert e["mean_power_W"] == pytest.approx(e["work_last_cycle_J"] / p.pedaling.cycle, rel=1e-12)
+    assert e["mean_power_W"] == pytest.approx(e["work_last_cycle_J"] / p.setup.cycle, rel=1e-12)
 
 
 def test_joint_work_adds_up_to_the_load_work_and_the_energy_change():
@@ -298,7 +298,7 @@ def test_the_continuation_is_newton_only_and_never_imports_ipopt():
             "from pinped.problems.pedaling_continuation import continuation\n"
             "p = pedaling.build(cycles=1, dt=0.04)\n"
             "continuation(p)\n"
-            "print(json.dumps([[r['solver'], r['converged']] for r in p.pedaling.continuation]))\n"
+            "print(json.dumps([[r['solver'], r['converged']] for r in p.setup.continuation]))\n"
             "print('cyipopt' in sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr

@@ -39,8 +39,8 @@ def test_measured_reference_is_the_source_in_the_models_conventions():
     resid = np.degrees(np.array([float(fit(t)) for t in th]) - beta)
     assert np.sqrt(np.mean(resid ** 2)) < 0.2
     p = pedaling.build(nodes=5, cycles=1, reference="measured")
-    np.testing.assert_allclose(p.pedaling.reference, pedaling.fit_reference(th, beta))
-    assert p.pedaling.options["reference_csv"] == str(pedaling.REFERENCES["measured"])
+    np.testing.assert_allclose(p.setup.reference, pedaling.fit_reference(th, beta))
+    assert p.setup.options["reference_csv"] == str(pedaling.REFERENCES["measured"])
 
 
 @pytest.mark.parametrize("opts, message", [

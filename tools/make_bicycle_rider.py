@@ -51,7 +51,7 @@ def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r") -> dict:
     {muscle: dict(length=(n,) m, arms=(n, 3) m (hip, knee, ankle), n_active=(n,))}, model minus
     OpenSim, on OpenSim's pose grid with hip_<side>, knee_<side>, ankle_<side> set to OpenSim's
     hip_flexion_r, knee_angle_r, ankle_angle_r (the pelvis frame is the ground's, see above)."""
-    from pinped.muscles.path import path_function
+    from pinped.model.functions import muscle_path_function as path_function
 
     opensim = {r["muscle"]: f"{r['pedal_label']}_{side}" for r in _rows(ref, "muscles.csv")}
     names = [m.name for m in model.muscles]
@@ -87,7 +87,7 @@ def smoothing_effect(ref: Path = DATA, sharp_width: float = 1e-4) -> str:
     coordinate (others 0) in 0.1-deg steps, smooth (VIA_WIDTH) minus nearly sharp (``sharp_width``,
     OpenSim's on/off switch) path; moment arms compared more than 0.01 rad from the switch."""
     from pinped.model import load_model
-    from pinped.muscles.path import path_function
+    from pinped.model.functions import muscle_path_function as path_function
     from pinped.muscles.spec import ViaPoint
 
     R = Reference(ref)

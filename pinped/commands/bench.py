@@ -8,12 +8,14 @@ import click
 
 from .root import main
 
-BENCH_MODULES = ("pinped.commands.bench_scaling", "pinped.commands.bench_solvers",
-                 "pinped.commands.bench_robustness", "pinped.commands.bench_iteration")
+#: module -> the click command it defines
+BENCH_MODULES = {"pinped.commands.bench_scaling": "scaling_cmd", "pinped.commands.bench_solvers": "solvers_cmd",
+                 "pinped.commands.bench_robustness": "robustness_cmd",
+                 "pinped.commands.bench_iteration": "iteration_cmd"}
 
 
 class LazyBenchGroup(click.Group):
-    """A group whose sub-commands register themselves when their modules are first imported."""
+    """A group that adds the commands of BENCH_MODULES when a sub-command is first looked up."""
 
     _loaded = False
 
@@ -21,9 +23,9 @@ class LazyBenchGroup(click.Group):
         if LazyBenchGroup._loaded:
             return
         LazyBenchGroup._loaded = True
-        for mod in BENCH_MODULES:
+        for mod, name in BENCH_MODULES.items():
             try:
-                importlib.import_module(mod)
+                self.add_command(getattr(importlib.import_module(mod), name))
             except ModuleNotFoundError as e:
                 if e.name != mod:  # a real missing dependency inside the module: report it
                     raise

@@ -6,10 +6,9 @@ import click
 from ..bench.iteration import (PROBLEMS, run, table_text)
 from ..errors import InputError
 from ..io import atomic
-from .bench import bench
 
 
-@bench.command("iteration")
+@click.command("iteration")
 @click.option("--problem", required=True, type=click.Choice(PROBLEMS), help="benchmark problem")
 @click.option("--nodes", type=int, default=None,
               help="time nodes (default: swing-up 51, simple-pedaling 301, pedaling 201)")

@@ -7,10 +7,9 @@ from ..bench.robustness import (CASES, FULL_CAP_S, GUESSES, MAX_ITER, PERTURBATI
     csv_text, format_row, run_case, summary, summary_text, table_text, targets)
 from ..errors import InputError
 from ..io import atomic
-from .bench import bench
 
 
-@bench.command("robustness")
+@click.command("robustness")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
 @click.option("--quick", is_flag=True, help=f"CI-sized run: fewer nodes, {QUICK_CAP_S:g} s cap per run")
 @click.option("--problems", "problem_names", default=None,

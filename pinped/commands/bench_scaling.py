@@ -9,10 +9,9 @@ from ..bench.scaling import (FULL_CAP_S, FULL_NODES, QUICK_CAP_S, QUICK_NODES, R
 from ..errors import InputError
 from ..io import atomic
 from ..progress import bar, write
-from .bench import bench
 
 
-@bench.command("scaling")
+@click.command("scaling")
 @click.option("--nodes", default=None,
               help=f"comma-separated node counts [default: {FULL_NODES}; --quick: {QUICK_NODES}]")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")

@@ -2,10 +2,9 @@
 import click
 
 from ..bench.solvers import (parse_options, run_bench)
-from .bench import bench
 
 
-@bench.command("solvers")
+@click.command("solvers")
 @click.option("--problem", required=True, help="registry problem: simple-pedaling, pedaling")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="result folder")
 @click.option("--nodes", type=int, default=None, help="number of time nodes (default: the problem's)")

@@ -32,7 +32,7 @@ def plot_cmd(target, emg, no_emg, out, side, x, y, hue):
         plot_sweep(target, x, y, hue, out=fig_path)
         click.echo(f"wrote {fig_path}")
         return
-    from ..viz.results import plot_results
+    from ..result_figures import plot_results
 
     written, notes = plot_results(target, out, None if no_emg else emg, side, literature_emg=not no_emg)
     for path in written:

@@ -396,11 +396,11 @@ def start_pose(R: Reference, fit: BikeFit) -> dict:
 
 def _upright_lengths(text) -> dict:
     """Musculotendon length (m) of each right-leg muscle group at the upright pose (q = 0)."""
-    from ..muscles.path import path_function
+    from .functions import ModelFunctions
     from .model import load_model
 
     model = load_model(None, text=text)
-    lengths = np.asarray(path_function(model)(np.zeros(model.nq))[0]).ravel()
+    lengths = np.asarray(ModelFunctions(model).muscle_paths(np.zeros(model.nq))[0]).ravel()
     return {m.name[:-2]: float(lengths[i]) for i, m in enumerate(model.muscles) if m.name.endswith("_r")}
 
 
@@ -456,9 +456,9 @@ def check_fit(model, fit: BikeFit | None = None, samples=CHECK_SAMPLES, where=No
     both legs stay within their joint ranges. Raises InputError (one line, naming the model, the
     coordinate and the crank angle) otherwise; returns the FitReport."""
     from ..goals import fourier
-    from ..muscles.path import path_function
     from ..problems.pedaling import fit_reference, read_reference
     from ..problems.pedaling_guess import pose_from_pedal_angles
+    from .functions import ModelFunctions
 
     fit = fit or BikeFit()
     where = where or model.where
@@ -470,8 +470,9 @@ def check_fit(model, fit: BikeFit | None = None, samples=CHECK_SAMPLES, where=No
     hi = model.pin.upperPositionLimit[cols] + np.radians(RANGE_MARGIN_DEG)
     th = np.linspace(0.0, 2 * np.pi, samples + 1)
     q, worst, Q = None, 0.0, []
+    fns = ModelFunctions(model)
     for k, t in enumerate(th):
-        q, res = pose_from_pedal_angles(model, t, float(ref(t)), float(ref(t + np.pi)), q)
+        q, res = pose_from_pedal_angles(model, t, float(ref(t)), float(ref(t + np.pi)), q, closure=fns.closure)
         if not res <= 1e-8:
             raise InputError(f"{where}: the feet cannot stay on the pedals at crank {np.degrees(t):.0f} deg "
                              f"with the feet at the reference pedal angles (closure residual {res:.1e} m): "
@@ -494,7 +495,7 @@ def check_fit(model, fit: BikeFit | None = None, samples=CHECK_SAMPLES, where=No
                                  f"range {np.degrees(lo[j]) + RANGE_MARGIN_DEG:.0f} .. "
                                  f"{np.degrees(hi[j]) - RANGE_MARGIN_DEG:.0f} "
                                  "deg (the range the muscle paths were fitted on)")
-    fun = path_function(model).map(len(Q))
+    fun = fns.muscle_paths.map(len(Q))
     L = np.asarray(fun(Q.T)[0])
     ratio = {}
     for i, m in enumerate(model.muscles):

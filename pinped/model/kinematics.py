@@ -22,7 +22,8 @@ def _rot(axis, angle):
     return ca.SX.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
 
 
-def _joint_axis(jmodel):
+def joint_axis(jmodel):
+    """("R" revolute or "P" prismatic, unit axis (3,)) of a 1-DOF Pinocchio joint model."""
     short = jmodel.shortname()
     for key, ax in (("RX", (1, 0, 0)), ("RY", (0, 1, 0)), ("RZ", (0, 0, 1))):
         if short == f"JointModel{key}":
@@ -47,7 +48,7 @@ class SymbolicKinematics:
         self.R = [ca.SX.eye(3)]
         self.p = [ca.SX.zeros(3)]
         for i in range(1, pm.njoints):
-            kind, axis = _joint_axis(pm.joints[i])
+            kind, axis = joint_axis(pm.joints[i])
             par = pm.parents[i]
             M = pm.jointPlacements[i]
             R = self.R[par] @ ca.SX(M.rotation)
@@ -81,39 +82,39 @@ class SymbolicKinematics:
 
 
 def closure_function(model) -> ca.Function:
-    """CasADi Function phi(q) -> (n_closure,) and its Jacobian, cached on the model."""
-    fun = getattr(model, "_closure_fun", None)
-    if fun is None:
-        q = ca.SX.sym("q", model.nq)
-        phi = SymbolicKinematics(model, q).closure()
-        fun = ca.Function("closure", [q], [phi, ca.jacobian(phi, q)])
-        model._closure_fun = fun
-    return fun
+    """A new CasADi Function phi(q) -> (phi (n_closure,), its Jacobian); a
+    :class:`~pinped.model.functions.ModelFunctions` keeps one per model."""
+    q = ca.SX.sym("q", model.nq)
+    phi = SymbolicKinematics(model, q).closure()
+    return ca.Function("closure", [q], [phi, ca.jacobian(phi, q)])
 
 
-def choose_independent(model, q0) -> list:
+def choose_independent(model, q0, closure=None) -> list:
     """Pick one coordinate per degree of freedom whose complement makes the closure Jacobian
-    invertible at ``q0`` (column-pivoted QR on the closure Jacobian; first coordinates preferred)."""
+    invertible at ``q0`` (column-pivoted QR on the closure Jacobian; first coordinates preferred).
+    ``closure``: the model's :func:`closure_function` (built here if None)."""
     if not model.loops:
         return list(range(model.nq))
     import scipy.linalg as sla
 
-    _, J = closure_function(model)(q0)
+    _, J = (closure or closure_function(model))(q0)
     J = np.asarray(J)
     _, _, piv = sla.qr(J, pivoting=True)
     dependent = set(piv[: model.n_closure].tolist())
     return [i for i in range(model.nq) if i not in dependent]
 
 
-def solve_closure(model, q_guess, fixed=None, tol=1e-12, max_iter=50):
+def solve_closure(model, q_guess, fixed=None, tol=1e-12, max_iter=50, closure=None):
     """Newton solve of phi(q) = 0 for the dependent coordinates, the ``fixed`` (default:
-    independent) coordinates held at their values in ``q_guess``. Returns (q, |phi|_inf)."""
+    independent) coordinates held at their values in ``q_guess``. Returns (q, |phi|_inf).
+    ``closure``: the model's :func:`closure_function` (built here if None; pass
+    ``ModelFunctions.closure`` when solving often)."""
     q = np.array(q_guess, float)
     if not model.loops:
         return q, 0.0
     fixed = model.independent if fixed is None else fixed
     dep = [i for i in range(model.nq) if i not in set(fixed)]
-    fun = closure_function(model)
+    fun = closure or closure_function(model)
     res = np.inf
     for _ in range(max_iter):
         phi, J = fun(q)
@@ -131,13 +132,10 @@ def solve_closure(model, q_guess, fixed=None, tol=1e-12, max_iter=50):
 
 
 def closure_rates_function(model) -> ca.Function:
-    """CasADi Function (q, v, qdd) -> (phi, Jphi, Jphi v, Jphi qdd + dJphi v), cached on the model."""
-    fun = getattr(model, "_closure_rates_fun", None)
-    if fun is None:
-        q, v, a = (ca.SX.sym(s, model.nq) for s in ("q", "v", "a"))
-        phi = SymbolicKinematics(model, q).closure()
-        J = ca.jacobian(phi, q)
-        vel = J @ v
-        fun = ca.Function("closure_rates", [q, v, a], [phi, J, vel, ca.jtimes(vel, q, v) + J @ a])
-        model._closure_rates_fun = fun
-    return fun
+    """A new CasADi Function (q, v, qdd) -> (phi, Jphi, Jphi v, Jphi qdd + dJphi v); a
+    :class:`~pinped.model.functions.ModelFunctions` keeps one per model."""
+    q, v, a = (ca.SX.sym(s, model.nq) for s in ("q", "v", "a"))
+    phi = SymbolicKinematics(model, q).closure()
+    J = ca.jacobian(phi, q)
+    vel = J @ v
+    return ca.Function("closure_rates", [q, v, a], [phi, J, vel, ca.jtimes(vel, q, v) + J @ a])

@@ -36,6 +36,8 @@ model``.
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 import tempfile
 import xml.etree.ElementTree as ET
@@ -73,9 +75,11 @@ class Loop:
     to_xyz: tuple
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Model:
-    """An immutable description of a multibody model; evaluation workspaces live elsewhere.
+    """An immutable description of a multibody model (frozen: no attribute can be set; copies
+    with changes by ``dataclasses.replace``); compiled functions and evaluation workspaces live in
+    a :class:`~pinped.model.functions.ModelFunctions` made from it.
 
     Attributes: ``pin`` the Pinocchio model (nq == nv == n coordinates, SI units);
     ``coordinate_names`` joint names in Pinocchio's q order; ``loops``; ``plane_axes`` world-axis
@@ -416,7 +420,7 @@ def load_model(path, text: str | None = None) -> Model:
                   reference_pose=np.zeros(pmodel.nq), path=p, urdf_text=text, damping=damping,
                   urdf_limits={k: v for k, v in _urdf_limits(root).items() if k in names},
                   link_masses=_link_masses(root))
-    model.notes = _notes(model, friction, root)
+    model = dataclasses.replace(model, notes=_notes(model, friction, root))
     links = set(model.link_names)
     for k, e in enumerate(root.findall(tag("loop"))):
         name = e.get("name") or f"loop{k}"
@@ -451,15 +455,16 @@ def load_model(path, text: str | None = None) -> Model:
         if len(toks) != model.dof:
             raise ModelError(f"{where}: <pinped:independent> lists {len(toks)} joints, the model has "
                              f"{model.dof} degrees of freedom")
-        model.independent = [names.index(t) for t in toks]
-    from .kinematics import choose_independent, solve_closure  # local: kinematics needs a Model
+        model = dataclasses.replace(model, independent=[names.index(t) for t in toks])
+    from .kinematics import choose_independent, closure_function, solve_closure
 
+    closure = closure_function(model)  # depends on the joints and loops only, fixed from here on
     if not model.independent:
-        model.independent = choose_independent(model, model.reference_pose)
+        model = dataclasses.replace(model, independent=choose_independent(model, model.reference_pose, closure))
     if model.loops:
         try:
             with np.errstate(all="ignore"):
-                q, res = solve_closure(model, model.reference_pose)
+                q, res = solve_closure(model, model.reference_pose, closure=closure)
         except (np.linalg.LinAlgError, ValueError) as e:
             raise ModelError(f"{where}: the loop closures cannot be solved near the reference pose ({e}); "
                              "check the origins and loop points for huge values") from None
@@ -468,14 +473,40 @@ def load_model(path, text: str | None = None) -> Model:
         if res > 1e-8:
             raise ModelError(f"{where}: the loop closures cannot be satisfied near the reference pose "
                              f"(residual {res:.2e} m); check the loop points and <pinped:pose>")
-        model.reference_pose = q
-        _check_dependent_jacobian(model, where, ind is not None)
+        model = dataclasses.replace(model, reference_pose=q)
+        _check_dependent_jacobian(model, where, ind is not None, closure)
     _check_numbers(model, where)
     from ..muscles.spec import check_paths, parse_muscles
 
-    model.muscles = parse_muscles(root, model)
-    check_paths(model)
+    model = dataclasses.replace(model, muscles=parse_muscles(root, model))
+    check_paths(model, _path_check_poses(model, closure))
+    model.reference_pose.flags.writeable = False
     return model
+
+
+def _path_check_poses(model, closure):
+    """(label, q) poses at which paths are checked: the reference pose and, for a closed chain,
+    36 poses over a revolution of each independent revolute coordinate whose limits allow a full
+    turn (a crank), the others held at the reference pose and the closures followed by
+    continuation from it (up to where they first fail)."""
+    poses = [("the reference pose", model.reference_pose)]
+    if not model.loops:
+        return poses
+    from .kinematics import solve_closure
+
+    pm = model.pin
+    for i in model.independent:
+        if not (pm.joints[i + 1].shortname().startswith("JointModelR")
+                and pm.upperPositionLimit[i] - pm.lowerPositionLimit[i] >= 2 * math.pi):
+            continue
+        q = model.reference_pose.copy()
+        for angle in model.reference_pose[i] + np.linspace(0.0, 2 * math.pi, 37)[1:-1]:
+            q[i] = angle
+            q, res = solve_closure(model, q, closure=closure)
+            if res > 1e-8:
+                break
+            poses.append((f"{model.coordinate_names[i]} = {angle:.3f} rad", q.copy()))
+    return poses
 
 
 def _notes(model, friction, root):
@@ -499,12 +530,10 @@ def _notes(model, friction, root):
     return notes
 
 
-def _check_dependent_jacobian(model, where, declared):
+def _check_dependent_jacobian(model, where, declared, closure):
     """The closures must determine the dependent coordinates at the reference pose: the closure
     Jacobian restricted to them must be well conditioned."""
-    from .kinematics import closure_function
-
-    _, J = closure_function(model)(model.reference_pose)
+    _, J = closure(model.reference_pose)
     dep = [i for i in range(model.nq) if i not in model.independent]
     Jd = np.asarray(J)[:, dep]
     if np.linalg.cond(Jd) > 1e10:

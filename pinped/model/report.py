@@ -33,6 +33,7 @@ def model_report(model) -> str:
         lines += [f"  {n}" for n in model.notes]
     if model.muscles:
         from ..muscles.report import muscle_table
+        from .functions import ModelFunctions
 
-        lines.append(muscle_table(model))
+        lines.append(muscle_table(model, ModelFunctions(model).muscle_paths))
     return "\n".join(lines)

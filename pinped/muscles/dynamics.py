@@ -63,17 +63,3 @@ def activation_rate(model, u, a) -> ca.SX:
         S = 0.5 * (1.0 + ca.tanh(d / ACTIVATION_BLEND))
         rows.append(d * (c2 + c1 * u[i] * S))
     return ca.vertcat(*rows)
-
-
-def muscle_torque_function(model) -> ca.Function:
-    """CasADi Function (q, v, a) -> tau (n,), cached on the model."""
-    fun = getattr(model, "_muscle_torque_fun", None)
-    if fun is None:
-        from ..model.kinematics import SymbolicKinematics
-
-        n, nm = model.nq, len(model.muscles)
-        q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", nm)
-        tau = muscle_torques(model, SymbolicKinematics(model, q), q, v, a)
-        fun = ca.Function("muscle_torques", [q, v, a], [tau], ["q", "v", "a"], ["tau"])
-        model._muscle_torque_fun = fun
-    return fun

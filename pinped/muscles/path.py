@@ -93,17 +93,3 @@ def path_kinematics(model, kin, v):
     l = mtu_lengths(model, kin)
     J = ca.jacobian(l, kin.q)
     return l, J @ v, -J
-
-
-def path_function(model) -> ca.Function:
-    """CasADi Function q (n,) -> (l (n_m,), R (n_m, n)), cached on the model."""
-    fun = getattr(model, "_muscle_path_fun", None)
-    if fun is None:
-        from ..model.kinematics import SymbolicKinematics
-
-        q = ca.SX.sym("q", model.nq)
-        kin = SymbolicKinematics(model, q)
-        l, _, R = path_kinematics(model, kin, ca.SX.zeros(model.nq))
-        fun = ca.Function("muscle_paths", [q], [l, R], ["q"], ["length", "moment_arms"])
-        model._muscle_path_fun = fun
-    return fun

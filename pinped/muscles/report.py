@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .path import path_function
 
-
-def muscle_table(model) -> str:
+def muscle_table(model, paths) -> str:
     """Name, F_max (N), l_opt, l_slack, path length (m) and moment arms (mm, per coordinate; 0 left
-    blank) of every muscle at the model's reference pose."""
-    l, R = (np.asarray(x) for x in path_function(model)(model.reference_pose))
+    blank) of every muscle at the model's reference pose; ``paths`` the model's compiled path
+    function q -> (lengths, moment arms) (``ModelFunctions.muscle_paths``)."""
+    l, R = (np.asarray(x) for x in paths(model.reference_pose))
     l = l.ravel()
     names = model.coordinate_names
     w = max(8, *(len(c) for c in names))

@@ -193,31 +193,6 @@ def parse_muscles(root, model) -> tuple:
 MIN_SEGMENT = 1e-6
 
 
-def _check_poses(model):
-    """(label, q) poses at which paths are checked: the reference pose and, for a closed chain,
-    36 poses over a revolution of each independent revolute coordinate whose limits allow a full
-    turn (a crank), the others held at the reference pose and the closures followed by
-    continuation from it (up to where they first fail)."""
-    poses = [("the reference pose", model.reference_pose)]
-    if not model.loops:
-        return poses
-    from ..model.kinematics import solve_closure
-
-    pm = model.pin
-    for i in model.independent:
-        if not (pm.joints[i + 1].shortname().startswith("JointModelR")
-                and pm.upperPositionLimit[i] - pm.lowerPositionLimit[i] >= 2 * math.pi):
-            continue
-        q = model.reference_pose.copy()
-        for angle in model.reference_pose[i] + np.linspace(0.0, 2 * math.pi, 37)[1:-1]:
-            q[i] = angle
-            q, res = solve_closure(model, q)
-            if res > 1e-8:
-                break
-            poses.append((f"{model.coordinate_names[i]} = {angle:.3f} rad", q.copy()))
-    return poses
-
-
 def _segments(muscle):
     """Index pairs (j, k) of the path points whose distance enters the muscle length."""
     via = [isinstance(p, ViaPoint) for p in muscle.points]
@@ -228,16 +203,18 @@ def _segments(muscle):
     return pairs
 
 
-def check_paths(model):
+def check_paths(model, poses):
     """Raise ModelError if a path point is not finite or a path segment is shorter than
-    MIN_SEGMENT (zero length: length and moment arms undefined) at a pose of :func:`_check_poses`."""
+    MIN_SEGMENT (zero length: length and moment arms undefined) at one of the ``poses``
+    [(label, q (n,))] (the model loader checks the reference pose and, for a closed chain, poses
+    over a revolution of each crank-like coordinate)."""
     if not model.muscles:
         return
     import pinocchio as pin
 
     pm = model.pin
     data = pm.createData()
-    for label, q in _check_poses(model):
+    for label, q in poses:
         pin.framesForwardKinematics(pm, data, q)
         for m in model.muscles:
             pts = []

@@ -1,5 +1,5 @@
 """Work the muscles do at each joint: W_j = integral of tau_j v_j dt (J), tau the muscles'
-generalized force on coordinate j (``muscle_torque_function``: sum of moment arm x tendon force) and
+generalized force on coordinate j (``ModelFunctions.muscle_torques``: sum of moment arm x tendon force) and
 v_j its velocity, by the trapezoid rule over the chosen nodes of a solution."""
 from __future__ import annotations
 
@@ -9,17 +9,17 @@ import numpy as np
 GROUPS = ("hip", "knee", "ankle")
 
 
-def joint_work(model, solution, nodes=None) -> dict:
+def joint_work(functions, solution, nodes=None) -> dict:
     """{coordinate: muscle work (J) at that coordinate} over ``nodes`` (indices, default all) of a
-    solution with activations; coordinates without a muscle moment are left out."""
-    from .dynamics import muscle_torque_function
-
+    solution with activations; coordinates without a muscle moment are left out. ``functions``:
+    the model's :class:`~pinped.model.functions.ModelFunctions` (e.g. ``problem.functions``)."""
+    model = functions.model
     k = np.arange(len(solution.time)) if nodes is None else np.asarray(nodes)
     q, v = np.asarray(solution.q, float)[k], np.asarray(solution.v, float)[k]
     names = list(solution.muscle_names)
     act = np.asarray(solution.activation, float)[k]
     a = act[:, [names.index(m.name) for m in model.muscles]]
-    tau = np.asarray(muscle_torque_function(model).map(len(k))(q.T, v.T, a.T)).T  # (N, n)
+    tau = np.asarray(functions.muscle_torques.map(len(k))(q.T, v.T, a.T)).T  # (N, n)
     t = np.asarray(solution.time, float)[k]
     power = tau * v
     work = np.trapezoid(power, t, axis=0)

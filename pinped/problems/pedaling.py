@@ -218,7 +218,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
                    periodic=periodic, quadrature=p.quadrature, load=load, harmonics=harmonics,
                    reference=reference, exact_cadence=exact_cadence, steady=steady, symmetric=symmetric,
                    effort_weighting=effort_weighting, crank_inertia=crank_inertia)
-    p.pedaling = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv), options)
+    p.setup = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv), options)
     return p
 
 
@@ -285,7 +285,7 @@ def load_torque(setup: PedalingSetup, v_crank):
 
 def last_cycle(problem):
     """Node indices of the last crank cycle (the whole grid for one cycle)."""
-    st = problem.pedaling
+    st = problem.setup
     per = (problem.nodes - 1) / st.cycles  # intervals per cycle
     return np.arange(int(round(problem.nodes - 1 - per)), problem.nodes)
 
@@ -309,7 +309,7 @@ def summarize(problem, solution) -> dict:
     plus the load model, build options and continuation."""
     from .pedaling_power import joint_moments, work_split
 
-    st = problem.pedaling
+    st = problem.setup
     k = last_cycle(problem)
     t = np.asarray(solution.time)[k]
     names = list(solution.coordinate_names)
@@ -357,12 +357,3 @@ def summarize(problem, solution) -> dict:
                build_options=dict(st.options), continuation=list(st.continuation),
                continuation_time_s=float(sum(r["wall_time_s"] for r in st.continuation)))
     return out
-
-
-def entry():
-    """Registry entry: build, continuation as the initial guess, summary."""
-    from .pedaling_continuation import continuation
-    from .registry import Entry
-
-    return Entry(build, continuation, summarize, guess_by_solver=True)
-

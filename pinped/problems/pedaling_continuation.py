@@ -57,7 +57,7 @@ def grids(nodes, duration):
 def tile_cycles(solution, problem):
     """Node-major x0 for the multi-cycle ``problem`` from a one-cycle periodic ``solution`` on the
     grid of one of its cycles: the cycle repeated, the crank angle advanced by 2 pi each time."""
-    lay, cycles = problem.layout, problem.pedaling.cycles
+    lay, cycles = problem.layout, problem.setup.cycles
     W = np.asarray(solution.x, float).reshape(solution.nodes, lay.size)
     n = solution.nodes - 1  # intervals per cycle
     X = np.vstack([W] + [W[1:]] * (cycles - 1))
@@ -80,7 +80,7 @@ class ContinuationInterrupted(Exception):
 def continuation(problem, solver="newton", progress=None, should_stop=None, resume=None):
     """Run steps 1-3 for ``problem`` (built by :func:`pinped.problems.pedaling.build`) and return
     the warm start of the final solve (:class:`~pinped.warmstart.WarmStart`, step 4). The steps are
-    recorded in ``problem.pedaling.continuation`` (step, solver, nodes, converged, iterations, wall
+    recorded in ``problem.setup.continuation`` (step, solver, nodes, converged, iterations, wall
     time, status). ``progress(record)``: called after each step. Raises SolverError when a step
     does not converge (its status says why), :class:`ContinuationInterrupted` when ``should_stop()``
     ends one. ``resume``: the Solution of a finished step (a checkpoint): the steps up to its grid are
@@ -94,7 +94,7 @@ def continuation(problem, solver="newton", progress=None, should_stop=None, resu
     from .pedaling import build
     from .pedaling_guess import kinematic_pedaling_guess
 
-    st = problem.pedaling
+    st = problem.setup
     st.continuation = []
     per_cycle = (problem.nodes - 1) / st.cycles
     tile = st.cycles > 1 and not st.periodic and float(per_cycle).is_integer()
@@ -176,5 +176,5 @@ def solve_pedaling(problem, options=None, callback=None, solver="newton"):
     sol = solve(problem, initial_guess=warm, options=options, callback=callback)
     sol.extra.update(summarize(problem, sol))
     sol.extra["total_wall_time_s"] = time.perf_counter() - t0
-    sol.extra["total_iterations"] = sol.iterations + sum(r["iterations"] for r in problem.pedaling.continuation)
+    sol.extra["total_iterations"] = sol.iterations + sum(r["iterations"] for r in problem.setup.continuation)
     return sol

@@ -13,10 +13,11 @@ from .pedaling import SIDES, fit_reference
 _ANKLE_HARMONICS = 12
 
 
-def pose_from_pedal_angles(model, theta, beta_r, beta_l, q_start=None, tol=1e-12):
+def pose_from_pedal_angles(model, theta, beta_r, beta_l, q_start=None, tol=1e-12, closure=None):
     """Configuration (n,) at crank angle theta with the foot angles beta_r, beta_l (rad): Newton on
     the loop closures and hip + knee + ankle = beta for the six leg coordinates (crank held),
-    started from ``q_start`` (default: the reference pose). Returns (q, residual)."""
+    started from ``q_start`` (default: the reference pose). Returns (q, residual). ``closure``: the
+    model's compiled closure function (``ModelFunctions.closure``; built here if None)."""
     from ..model.kinematics import closure_function
 
     ix = model.coordinate_index
@@ -26,7 +27,7 @@ def pose_from_pedal_angles(model, theta, beta_r, beta_l, q_start=None, tol=1e-12
     S = np.zeros((2, model.nq))
     for r, s in enumerate(SIDES):
         S[r, [ix(f"hip_{s}"), ix(f"knee_{s}"), ix(f"ankle_{s}")]] = 1.0
-    fun = closure_function(model)
+    fun = closure or closure_function(model)
     res = np.inf
     for _ in range(50):
         phi, J = fun(q)
@@ -43,16 +44,17 @@ def pose_from_pedal_angles(model, theta, beta_r, beta_l, q_start=None, tol=1e-12
 def ankle_trajectories(problem, samples=180):
     """Fourier coefficients (rad) of ankle_r and ankle_l as functions of the crank angle when the
     feet follow the reference pedal angles over one revolution (continuation in 2 deg steps)."""
-    model, ref = problem.model, fourier(problem.pedaling.reference)
+    model, ref = problem.model, fourier(problem.setup.reference)
     ix = model.coordinate_index
     th = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
     q = None
     ank = np.empty((samples, 2))
     for k, t in enumerate(th):
-        q, res = pose_from_pedal_angles(model, t, float(ref(t)), float(ref(t + np.pi)), q)
+        q, res = pose_from_pedal_angles(model, t, float(ref(t)), float(ref(t + np.pi)), q,
+                                        closure=problem.functions.closure)
         if res > 1e-8:
             raise ProblemError(f"{model.where}: the feet cannot follow the reference pedal angles at crank "
-                               f"{np.degrees(t):.0f} deg (closure residual {res:.1e}); check {problem.pedaling.reference_csv}")
+                               f"{np.degrees(t):.0f} deg (closure residual {res:.1e}); check {problem.setup.reference_csv}")
         ank[k] = q[ix("ankle_r")], q[ix("ankle_l")]
     return [fit_reference(th, ank[:, j], _ANKLE_HARMONICS) for j in range(2)]
 
@@ -77,14 +79,11 @@ def static_activations(problem, W, a_min=0.01):
     import pinocchio as pin
     from scipy.optimize import lsq_linear
 
-    from ..model.kinematics import closure_rates_function
-    from ..muscles.dynamics import muscle_torque_function
-
     model, lay = problem.model, problem.layout
     nm, nf = lay.nm, lay.nf
-    tau_m = muscle_torque_function(model).map(nm + 1)
+    tau_m = problem.functions.muscle_torques.map(nm + 1)
     g_load = problem.load_function()
-    rates = closure_rates_function(model)
+    rates = problem.functions.closure_rates
     data = model.pin.createData()
     eps = np.sqrt(1e-3)
     worst = 0.0
@@ -132,7 +131,7 @@ def kinematic_pedaling_guess(problem):
     eq. 27 inverted."""
     from ..guess import kinematic_guess
 
-    st, model = problem.pedaling, problem.model
+    st, model = problem.setup, problem.model
     t = problem.times
     th = st.omega * t
     cr, cl = ankle_trajectories(problem)

@@ -1,7 +1,7 @@
 """Joint powers and the work split per joint of a pedaling solution.
 
 The muscle moment at a joint is the generalized force the muscles put on that coordinate,
-tau_j(q, v, a) (:func:`pinped.muscles.dynamics.muscle_torque_function`, N m); its power is
+tau_j(q, v, a) (``ModelFunctions.muscle_torques``, :mod:`pinped.model.functions`, N m); its power is
 P_j = tau_j v_j (W). Over a window of nodes the work is the trapezoid of P_j in time (J), split into
 its positive and negative parts (trapezoid of max(P_j, 0) and min(P_j, 0) at the nodes, per leg).
 The positive work is also split by the direction of the moment: extensor (hip: tau < 0, the hip
@@ -22,9 +22,9 @@ EXTENSOR_SIGN = {"hip": -1.0, "knee": 1.0, "ankle": -1.0}
 
 def joint_moments(model, solution) -> dict:
     """{'hip_r': (moment (N,) N m, angular velocity (N,) rad/s), ...} of the muscles at each leg joint."""
-    from ..muscles.dynamics import muscle_torque_function
+    from ..model.functions import ModelFunctions
 
-    f = muscle_torque_function(model)
+    f = ModelFunctions(model).muscle_torques
     q, v = np.asarray(solution.q, float), np.asarray(solution.v, float)
     a = np.asarray(solution.activation, float)
     tau = np.asarray(f.map(len(q))(q.T, v.T, a.T)).T  # (N, n)

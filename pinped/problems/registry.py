@@ -25,13 +25,14 @@ def _simple():
 
 
 def _pedaling():
+    """Build, the continuation as the initial guess, the pedaling summary; the bicycle-rider's
+    fit parameters as model parameters of a sweep."""
     from ..model import bicycle
-    from .pedaling import entry
+    from .pedaling import build, summarize
+    from .pedaling_continuation import continuation
 
-    e = entry()
-    e.model_parameters = bicycle.defaults()
-    e.make_model = bicycle.sweep_model
-    return e
+    return Entry(build, continuation, summarize, guess_by_solver=True, model_parameters=bicycle.defaults(),
+                 make_model=bicycle.sweep_model)
 
 
 PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling}

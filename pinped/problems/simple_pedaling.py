@@ -15,6 +15,8 @@ weight of 1e-6 the torque increment changes sign at 63% of the nodes away from t
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..goals import Effort, TargetSpeed
@@ -28,6 +30,13 @@ from . import model_path
 TORQUE_BOUND = 15.0
 #: weight of the torque-effort regularization, 1/(N m)^2 (cost units (rad/s)^2 s per (N m)^2 s)
 REGULARIZATION = 3e-5
+
+
+@dataclass(frozen=True)
+class SimplePedalingSetup:
+    """What the simplified pedaling problem records about itself (``Problem.setup``)."""
+
+    omega: float  #: crank speed of the target and the initial condition, rad/s
 
 
 def simple_pedaling(nodes=101, cadence_rpm=60.0, torque_bound=TORQUE_BOUND, quadrature="trapezoid",
@@ -48,12 +57,12 @@ def simple_pedaling(nodes=101, cadence_rpm=60.0, torque_bound=TORQUE_BOUND, quad
         p.add_goal(Effort(name="torque_regularization"), regularization)
     p.initial("q:crank", 0.0)
     p.initial("v:crank", omega)
-    p.omega = omega
+    p.setup = SimplePedalingSetup(omega)
     return p
 
 
 def constant_speed_guess(problem):
     """Crank at constant speed; legs by closed-chain kinematics; torque by inverse dynamics."""
     t = problem.times
-    w = problem.omega
+    w = problem.setup.omega
     return kinematic_guess(problem, (w * t)[:, None], np.full((len(t), 1), w), np.zeros((len(t), 1)))

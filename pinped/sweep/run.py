@@ -175,11 +175,11 @@ def figures(entry, problem, sol) -> dict:
         from ..muscles.work import joint_work, work_split
 
         nodes = None
-        if getattr(problem, "pedaling", None) is not None:
-            from ..problems.pedaling import last_cycle
+        from ..problems.pedaling import PedalingSetup, last_cycle
 
+        if isinstance(problem.setup, PedalingSetup):
             nodes = last_cycle(problem)
-        work = joint_work(problem.model, sol, nodes)
+        work = joint_work(problem.functions, sol, nodes)
         out.update({f"joint_work_{c}_J": w for c, w in work.items()})
         out.update(work_split(work))
     if entry.summarize:

@@ -111,7 +111,7 @@ def symbolic_rnea(model, q, v, a):
     exact to all orders. (Half the operations of Lagrange's equations through AD.)"""
     import casadi as ca
 
-    from ..model.kinematics import SymbolicKinematics, _joint_axis
+    from ..model.kinematics import SymbolicKinematics, joint_axis as _joint_axis
 
     pm = model.pin
     kin = SymbolicKinematics(model, q)

@@ -1,7 +1,9 @@
-"""What the figures need beyond the saved arrays, recovered from a result folder: the ready-made
-problem that produced it (rebuilt from :mod:`pinped.problems.registry` with the saved node count),
-the references of its goals, and the pattern of its Newton matrix; and ``plot_results``, which
-writes every figure that applies."""
+"""The figures of a result folder (``pinped plot DIR``): what they need beyond the saved arrays is
+recovered here, above the figures of :mod:`pinped.viz.figures` (which draw arrays only): the
+ready-made problem that produced the result (rebuilt from :mod:`pinped.problems.registry` with the
+saved node count), the references of its goals, and the pattern of its Newton matrix; and
+``plot_results``, which writes every figure that applies. An application: it uses the ready-made
+problems, the transcription and the solver's saddle system."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,18 +11,18 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .. import goals
-from ..errors import InputError
-from ..solution import Solution
-from . import figures
-from .emg import LITERATURE, group_label, leg_muscles, only, read_emg
+from . import goals
+from .errors import InputError
+from .solution import Solution
+from .viz import figures
+from .viz.emg import LITERATURE, group_label, leg_muscles, only, read_emg
 
 
 def rebuild_problem(solution):
     """The registry problem named by ``solution.problem``, built with the ``build_options`` its
     summary recorded (or at ``solution.nodes`` nodes with default options otherwise), or None when
     the solution does not come from a ready-made problem."""
-    from ..problems import registry
+    from .problems import registry
 
     if solution.problem not in registry.PROBLEMS:
         return None
@@ -74,10 +76,11 @@ def pedal_angle_series(problem, solution) -> dict:
     """{'pedal angle r': (values, reference)} (rad) for the pedaling problem: each foot's absolute
     angle (:func:`pinped.problems.pedaling.pedal_angle`) against the Fourier reference of the crank
     angle, the left foot's reference half a cycle later. Empty for other problems."""
-    setup = getattr(problem, "pedaling", None)
-    if setup is None:
+    from .problems.pedaling import PedalingSetup, pedal_angle
+
+    setup = problem.setup
+    if not isinstance(setup, PedalingSetup):
         return {}
-    from ..problems.pedaling import pedal_angle
 
     nodes = _NodeColumns(solution)
     crank = nodes.q("crank")
@@ -88,9 +91,9 @@ def pedal_angle_series(problem, solution) -> dict:
 
 def newton_pattern(problem):
     """The structural pattern of the Newton matrix of ``problem`` as the Newton solver builds it."""
-    from .. import links
-    from ..solvers.saddle import SaddleSystem
-    from ..transcription import Transcription
+    from . import links
+    from .solvers.saddle import SaddleSystem
+    from .transcription import Transcription
 
     return SaddleSystem(links.apply(Transcription(problem))).pattern()
 
@@ -126,9 +129,11 @@ def plot_results(result_dir, out_dir=None, emg=None, side="r", literature_emg=Tr
         written += figures.save_figure(figures.tracking_figure(sol, refs, series), out / "tracking")
     else:
         notes.append("tracking: no crank coordinate and no tracked variable")
-    if getattr(problem, "pedaling", None) is not None:
-        from ..problems.pedaling import last_cycle
-        from ..problems.pedaling_power import joint_moments, work_split
+    from .problems.pedaling import PedalingSetup
+
+    if problem is not None and isinstance(problem.setup, PedalingSetup):
+        from .problems.pedaling import last_cycle
+        from .problems.pedaling_power import joint_moments, work_split
 
         moments = joint_moments(problem.model, sol)
         powers = {n: tau * w for n, (tau, w) in moments.items()}
