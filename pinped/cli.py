@@ -4,7 +4,6 @@
 iteration and saves the last iterate)."""
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import logging
 import os
@@ -115,26 +114,16 @@ def _show_library_log(quiet):
     logger.setLevel(logging.INFO)
 
 
-#: IPOPT options of a solve started from a Solution: barrier and bound pushes small, so that IPOPT
-#: starts next to the point instead of moving it into the interior
-IPOPT_WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
-                    "warm_start_mult_bound_push": 1e-6}
-
-
-def _initial_guess(entry, problem, solver, checkpoint, out, t0, should_stop):
-    """The initial guess of a ready-made problem: its own (for the pedaling problem the continuation,
-    interruptible: Ctrl-C saves the last finished step in ``out`` and exits 130), a saved result
-    (``--warm-start``), or, from a continuation checkpoint, the rest of the continuation."""
-    if not entry.guess_by_solver:
-        return checkpoint if checkpoint is not None else entry.guess(problem)
-    if checkpoint is not None and "continuation_checkpoint" not in checkpoint.extra:
-        return checkpoint
+def _initial_guess(run, solver, checkpoint, out, should_stop):
+    """:func:`pinped.pipeline.initial_guess`, interruptible: Ctrl-C in the pedaling problem's
+    continuation saves its last finished step in ``out`` and exits 130."""
+    from .pipeline import initial_guess
     from .problems.pedaling_continuation import ContinuationInterrupted
 
     try:
-        return entry.guess(problem, solver, should_stop=should_stop, resume=checkpoint)
+        return initial_guess(run, solver, checkpoint, should_stop)
     except ContinuationInterrupted as e:
-        wall = time.perf_counter() - t0
+        wall = time.perf_counter() - run.t0
         if e.solution is None:
             raise KeyboardInterrupt from None
         e.solution.save(out)
@@ -144,47 +133,30 @@ def _initial_guess(entry, problem, solver, checkpoint, out, t0, should_stop):
 
 
 def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=None, **build_opts):
-    """Build, solve, summarize and save a ready-made problem; returns the Solution. summary.json
-    gets ``setup_time_s`` (the NLP build), ``guess_time_s`` (problem, initial guess and
-    continuation), ``total_wall_time_s`` and ``total_iterations`` (everything the command ran)."""
-    from .api import solve
-    from .problems import registry
-    from .transcription import Transcription
+    """Build, solve, summarize and save a ready-made problem through :mod:`pinped.pipeline`;
+    returns the Solution. summary.json gets ``setup_time_s`` (the NLP build), ``guess_time_s``
+    (problem, initial guess and continuation), ``total_wall_time_s`` and ``total_iterations``
+    (everything the command ran). ``newton`` is not changed."""
+    from . import pipeline
     from .warmstart import read_checkpoint
 
     t0 = time.perf_counter()
     _show_library_log(quiet)
-    entry = registry.get(name)
-    problem = entry.build(**{k: v for k, v in build_opts.items() if v is not None})
+    run = pipeline.start(name, t0=t0, **build_opts)
     checkpoint = read_checkpoint(warm_start) if warm_start else None
     created = _writable_folder(out)
     try:
-        t = time.perf_counter()
-        nlp = Transcription(problem)
-        t_setup = time.perf_counter() - t
-        from .solution import Solution
-        from .solvers.newton import NewtonOptions
-
+        run.transcription()
         with Interrupt() as intr:
-            guess = _initial_guess(entry, problem, solver, checkpoint, out, t0, lambda: intr.hit)
-            t_guess = time.perf_counter() - t0
-            opts = dataclasses.replace(newton or NewtonOptions(), verbose=not quiet)
-            if solver == "ipopt":
-                opts = {"tol": opts.tol, "max_iter": opts.max_iter}
-                if isinstance(guess, Solution):  # a solution of this problem (e.g. the continuation's
-                    opts.update(IPOPT_WARM_START)  # last IPOPT step): start IPOPT next to it
-            sol = solve(problem, solver=solver, initial_guess=guess, options=opts,
-                        callback=progress_printer(quiet), should_stop=lambda: intr.hit, nlp=nlp)
+            guess = _initial_guess(run, solver, checkpoint, out, lambda: intr.hit)
+            sol = pipeline.solve(run, guess, solver, newton, progress_printer(quiet), lambda: intr.hit,
+                                 verbose=not quiet)
     except BaseException:
         if created:  # a run that saved nothing leaves no empty folder behind
             _remove_if_empty(out)
         raise
-    if entry.summarize:
-        sol.extra.update(entry.summarize(problem, sol))
-    steps = sol.extra.get("continuation") or []
-    sol.extra.update(setup_time_s=t_setup, guess_time_s=t_guess, total_wall_time_s=time.perf_counter() - t0,
-                     total_iterations=sol.iterations + sum(int(r["iterations"]) for r in steps))
-    sol.save(out)
+    pipeline.package(run, sol)
+    pipeline.write(sol, out)
     click.echo(summary_paragraph(sol) + f" Results in {out}/.")
     return sol
 

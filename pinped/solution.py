@@ -5,12 +5,15 @@ the files say so too (summary.json ``converged``/``status``), never claiming suc
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .io import atomic
+
+log = logging.getLogger(__name__)
 
 
 def _json_number(v):
@@ -59,7 +62,9 @@ class Solution:
     model_path: str = ""
 
     def summary(self) -> dict:
-        """The summary.json content."""
+        """The summary.json content: the fields above, then the ``extra`` entries. An ``extra``
+        entry never replaces a field (``converged``, ``status``, ...): it is left out, with a
+        warning on the ``pinped.solution`` logger."""
         s = dict(problem=self.problem, solver=self.solver, converged=bool(self.converged),
                  status=self.status, nodes=int(self.nodes), iterations=int(self.iterations),
                  residual_history=[float(r) for r in self.residual_history],
@@ -68,7 +73,11 @@ class Solution:
                  max_constraint_violation=_json_number(self.max_constraint_violation),
                  wall_time_s=float(self.wall_time_s), goal_values=self.goal_values,
                  model=self.model_path, history=self.history)
-        s.update(self.extra)
+        clash = sorted(k for k in self.extra if k in s)
+        if clash:
+            log.warning("%s: Solution.extra entries %s left out of the summary: they would replace its own fields",
+                        self.problem, ", ".join(clash))
+        s.update({k: v for k, v in self.extra.items() if k not in s})
         return s
 
     def _crank(self):

@@ -15,7 +15,7 @@ from pinped.api import solve
 from pinped.errors import ProblemError
 from pinped.problems.simple_pedaling import constant_speed_guess, simple_pedaling
 from pinped.solvers.newton import NewtonOptions
-from pinped.solvers.shooting import Shooting, ShootingOptions, initial_controls, solve_shooting
+from pinped.bench.shooting import Shooting, ShootingOptions, initial_controls, solve_shooting
 
 NODES = 11
 

@@ -125,14 +125,14 @@ def build(problem, nodes, guess="default"):
 
         prob, entry = swingup_problem(nodes), None
     else:
-        from ..problems import registry
+        from .. import pipeline
 
-        entry = registry.get(problem)
-        prob = entry.build(nodes=nodes)
+        entry = pipeline.start(problem, nodes=nodes)
+        prob = entry.problem
     if guess == "straight-line" or entry is None:
         x0 = straight_line_guess(prob)
     else:
-        g = entry.guess(prob)
+        g = pipeline.initial_guess(entry)
         x0 = np.asarray(getattr(g, "x", g), float)
     x0, _ = repair_closures(prob, x0)
     return prob, x0

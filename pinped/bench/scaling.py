@@ -13,7 +13,7 @@ For each node count, in this order and in the same process:
    post-convergence check of the reduced Hessian's inertia is a second-order test the shooting
    method does not make either (at 201 and 301 nodes it also raised ARPACK's no-convergence error
    at commit 109f060);
-3. shooting: :func:`pinped.solvers.shooting.solve_shooting`, L-BFGS-B with forward-difference
+3. shooting: :func:`pinped.bench.shooting.solve_shooting`, L-BFGS-B with forward-difference
    gradients; it counts as finished once its objective is <= (1 + 1e-3) x the collocation optimum
    at the same node count (L-BFGS-B's own ftol/gtol tests are off), or stops at the iteration or
    wall-time cap (column ``shooting_capped``), or when L-BFGS-B gives up and a restart from its last
@@ -66,14 +66,14 @@ def parse_nodes(text):
 def run_one(nodes, max_time_s, max_iter, progress=None):
     """Both methods at one node count; returns a CSV row (dict). ``progress(elapsed_s, objective)``
     is called after every shooting iteration."""
+    from .. import pipeline
     from ..api import solve
-    from ..problems.simple_pedaling import constant_speed_guess, simple_pedaling
     from ..solvers.newton import NewtonOptions
-    from ..solvers.shooting import ShootingOptions, initial_controls, solve_shooting
+    from .shooting import ShootingOptions, initial_controls, solve_shooting
 
-    problem = simple_pedaling(nodes=nodes)
-    lay = problem.layout
-    x0 = constant_speed_guess(problem).reshape(nodes, lay.size)
+    run = pipeline.start("simple-pedaling", nodes=nodes)
+    problem, lay = run.problem, run.problem.layout
+    x0 = pipeline.initial_guess(run).reshape(nodes, lay.size)
     U0 = initial_controls(problem, x0.ravel())
     x0[:, lay.u] = U0
 
@@ -103,13 +103,13 @@ def run_one(nodes, max_time_s, max_iter, progress=None):
 def warm_up():
     """One untimed solve by each method on a 5-node problem, so that neither pays for first-call
     costs (lazy imports, first CasADi and Pinocchio calls) inside the study."""
+    from .. import pipeline
     from ..api import solve
-    from ..problems.simple_pedaling import constant_speed_guess, simple_pedaling
     from ..solvers.newton import NewtonOptions
-    from ..solvers.shooting import ShootingOptions, initial_controls, solve_shooting
+    from .shooting import ShootingOptions, initial_controls, solve_shooting
 
-    problem = simple_pedaling(nodes=5)
-    x0 = constant_speed_guess(problem)
+    run = pipeline.start("simple-pedaling", nodes=5)
+    problem, x0 = run.problem, pipeline.initial_guess(run)
     solve(problem, initial_guess=x0, options=NewtonOptions(verbose=False, max_iter=3, check_inertia=False))
     try:
         solve_shooting(problem, initial_controls(problem, x0), ShootingOptions(max_iter=2))

@@ -35,13 +35,13 @@ CSV_COLUMNS = ("solver", "iterations", "wall_s", "wall_median_s", "cpu_s", "time
 
 
 def _load(problem, nodes):
-    from ..problems import registry
+    from .. import pipeline
 
     try:
-        entry = registry.get(problem)
+        run = pipeline.start(problem, nodes=nodes or None)
     except ImportError as e:  # an entry whose module is not (yet) there
         raise InputError(f"problem '{problem}' is not available in this installation ({e})") from None
-    return entry, entry.build(**({"nodes": nodes} if nodes else {}))
+    return run, run.problem
 
 
 def strict_compl_tol(nlp, res, tol) -> float:
@@ -195,14 +195,15 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows.
     ``multipliers``: "default" (each solver's: zero / IPOPT's least squares) or "guess" (both start
     from the multipliers of the guess, which must then be a Solution of this NLP)."""
+    from .. import pipeline
     from ..solvers.ipopt import require_cyipopt
     from ..transcription import Transcription
 
     require_cyipopt()  # fail early when IPOPT is missing
     ipopt_opts = dict(ipopt_opts or {})
-    entry, prob = _load(problem, nodes)
+    run, prob = _load(problem, nodes)
     nlp = Transcription(prob)
-    guess = entry.guess(prob)  # an array, or a Solution (pedaling: the continuation's last step)
+    guess = pipeline.initial_guess(run)  # an array, or a warm start (pedaling: the continuation's last step)
     x0 = np.asarray(getattr(guess, "x", guess), float)
     start = ()
     if multipliers == "guess":

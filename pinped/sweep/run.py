@@ -163,11 +163,14 @@ def _flatten(d, prefix=""):
     return out
 
 
-def figures(entry, problem, sol) -> dict:
+def figures(run, sol, earlier_iterations=0) -> dict:
     """The point's own figures: goal values, peak activation per muscle, the muscles' work per
     joint and its hip / knee / ankle split (pinped.muscles.work; over the last crank cycle of a
-    pedaling problem, else the whole motion), and the scalars of the problem's ``summarize`` (also
-    added to the Solution's summary)."""
+    pedaling problem, else the whole motion), and the scalars of the problem's ``summarize``
+    (added to the Solution's summary with the run's timings, :func:`pinped.pipeline.package`)."""
+    from .. import pipeline
+
+    problem = run.problem
     out = {f"goal_{k}": float(v) for k, v in sol.goal_values.items()}
     for j, m in enumerate(sol.muscle_names):
         out[f"peak_activation_{m}"] = float(np.max(sol.activation[:, j]))
@@ -182,10 +185,7 @@ def figures(entry, problem, sol) -> dict:
         work = joint_work(problem.functions, sol, nodes)
         out.update({f"joint_work_{c}_J": w for c, w in work.items()})
         out.update(work_split(work))
-    if entry.summarize:
-        extra = entry.summarize(problem, sol)
-        sol.extra.update(extra)
-        out.update(_flatten(extra))
+    out.update(_flatten(pipeline.package(run, sol, earlier_iterations)))
     return out
 
 
@@ -212,38 +212,31 @@ def solve_point(index, point, settings, parameters, parent) -> Outcome:
 
 
 def _solve_point(index, point, settings, parameters, parent) -> Outcome:
-    from ..api import solve
-    from ..problems import registry
+    from .. import pipeline
     from ..solvers.newton import NewtonOptions
-    from ..transcription import Transcription
 
     t0 = time.perf_counter()
     seed, seed_point = (parent.seed, parent.seed_point) if parent is not None else (None, None)
     row = {"point": point, **settings["build_options"]}
     start, iters, wall, sol, text = "cold", 0, 0.0, None, ""
     try:
-        entry = registry.get(settings["problem"])
-        kw = dict(settings["build_options"])
-        fit = {k: kw.pop(k) for k in list(kw) if k in entry.model_parameters}
-        if fit:
-            kw["model"], text = entry.make_model(**fit)
-        problem = entry.build(**kw)
-        nlp = Transcription(problem)
-        opts = NewtonOptions(**settings["solver_options"], verbose=False)
+        run = pipeline.start(settings["problem"], t0=t0, **settings["build_options"])
+        problem, text = run.problem, run.model_text
+        run.transcription()
+        opts = NewtonOptions(**settings["solver_options"])
         if seed is not None:
             start = f"warm:{seed_point}"
             warm = replace(opts, max_iter=min(opts.max_iter, settings["warm_max_iter"]))
             try:
-                sol = solve(problem, initial_guess=_onto_model(problem, seed) if fit else seed,
-                            options=warm, nlp=nlp)
+                sol = pipeline.solve(run, _onto_model(problem, seed) if run.model_parameters else seed, newton=warm)
                 iters, wall = sol.iterations, sol.wall_time_s
             except PinpedError:  # e.g. a layout the seed does not fit: start cold instead
                 sol = None
         if sol is None or not sol.converged:
             start = "cold" if seed is None else start + "+cold"
-            sol = solve(problem, initial_guess=entry.guess(problem), options=opts, nlp=nlp)
+            sol = pipeline.solve(run, pipeline.initial_guess(run), newton=opts)
             iters, wall = iters + sol.iterations, wall + sol.wall_time_s
-        figs = figures(entry, problem, sol)
+        figs = figures(run, sol, iters - sol.iterations)
     except Exception as e:  # noqa: BLE001 -- a failed point is recorded, the sweep goes on
         row.update(converged=False, status="error", iterations=iters, start=start,
                    task_time_s=time.perf_counter() - t0, peak_rss_mb=_peak_rss_mb(),
