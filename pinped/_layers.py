@@ -8,7 +8,7 @@ longest prefix that matches its dotted name.
 from __future__ import annotations
 
 LAYERS = (
-    ("base", ("pinped", "pinped.errors", "pinped.io", "pinped.bike_fit", "pinped.progress"),
+    ("base", ("pinped", "pinped.errors", "pinped.io", "pinped.bike_fit"),
      "errors; file formats (atomic writes, CSV and JSON reading, .sto, CSV exports, result folders)"),
     ("muscles", ("pinped.muscles",),
      "Hill curves, activation dynamics, path geometry on a kinematics object"),
@@ -28,8 +28,8 @@ LAYERS = (
                       "pinped.verify", "pinped.result_figures", "pinped.shooting", "pinped.model.bicycle"),
      "ready-made problems with guesses and continuations, the bicycle-rider generator (fitted to the "
      "pedaling problem), the solve pipeline, result figures, benchmarks, sweeps"),
-    ("cli", ("pinped.cli", "pinped.commands", "pinped.__main__"),
-     "the pinped command; the only layer that imports click"),
+    ("cli", ("pinped.cli", "pinped.commands", "pinped.__main__", "pinped.progress"),
+     "the pinped command and its progress bars; the only layer that imports click or prints"),
 )
 
 #: the only layers that may import click

@@ -153,22 +153,31 @@ def test_no_private_imports_across_packages():
     assert not bad, "private names imported from another package:\n" + "\n".join(bad)
 
 
+#: what writes to the terminal
+WRITERS = ("print", "sys.stdout.write", "sys.stderr.write", "click.echo", "tqdm.write")
+
+
 def _prints(path):
-    """Lines of ``path`` that call print(), sys.stdout.write() or click.echo()."""
+    """Lines of ``path`` that use print (called or passed on) or call another of WRITERS."""
     out = []
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Call):
-            f = node.func
-            name = ast.unparse(f)
-            if name in ("print", "sys.stdout.write", "sys.stderr.write", "click.echo"):
-                out.append((node.lineno, name))
+        if isinstance(node, ast.Name) and node.id == "print":
+            out.append((node.lineno, "print"))
+        elif isinstance(node, ast.Call) and ast.unparse(node.func) in WRITERS[1:]:
+            out.append((node.lineno, ast.unparse(node.func)))
     return out
 
 
 def test_library_modules_do_not_print():
-    bad = [f"{mod} line {line}: {name}()" for mod, (path, _) in MODULES.items()
+    bad = [f"{mod} line {line}: {name}" for mod, (path, _) in MODULES.items()
            if LAYERS[layer_of(mod)][0] != "cli" for line, name in _prints(path)]
     assert not bad, "library modules write to stdout/stderr (use logging):\n" + "\n".join(bad)
+
+
+def test_the_print_check_sees_calls_and_references(tmp_path):
+    path = tmp_path / "probe.py"
+    path.write_text("import sys\ndef f(echo=print):\n    sys.stdout.write('x')\n    tqdm.write('y')\n")
+    assert sorted(_prints(path)) == [(2, "print"), (3, "sys.stdout.write"), (4, "tqdm.write")]
 
 
 PROBE = "pinped.transcription.probe"
@@ -203,3 +212,13 @@ def test_an_upward_edge_and_a_cycle_are_caught(tmp_path, monkeypatch):
     monkeypatch.setitem(GRAPH, PROBE, {"pinped.transcription.nlp": 1})
     monkeypatch.setitem(GRAPH, "pinped.transcription.nlp", {PROBE: 1})
     assert _cycle() is not None
+
+
+def test_solvers_see_only_an_nlp():
+    """The solvers import nothing of the model, the problem or the transcription: they see an NLP
+    (sizes, sparsity, callbacks) only."""
+    names = [name for name, _, _ in LAYERS]
+    allowed = {names.index("base"), names.index("solvers")}
+    bad = [f"{mod} imports {dep}" for mod, edges in GRAPH.items() if LAYERS[layer_of(mod)][0] == "solvers"
+           for dep in edges if layer_of(dep) not in allowed]
+    assert not bad, "\n".join(bad)

@@ -190,11 +190,15 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
-def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=print,
+def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=None,
               multipliers="default"):
     """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows.
     ``multipliers``: "default" (each solver's: zero / IPOPT's least squares) or "guess" (both start
-    from the multipliers of the guess, which must then be a Solution of this NLP)."""
+    from the multipliers of the guess, which must then be a Solution of this NLP). ``echo(line)``:
+    where the report lines go (default: the ``pinped.bench.solvers`` logger, INFO)."""
+    import logging
+
+    echo = echo or logging.getLogger(__name__).info
     from .. import pipeline
     from ..solvers.ipopt import require_cyipopt
     from ..transcription import Transcription

@@ -48,10 +48,18 @@ def sweep_cmd(spec, out, workers, scheduler, no_warm_start, limit, quiet):
     from ..sweep import load_spec, run_sweep
     from ..sweep.plot import plot_sweep
 
+    from ..progress import bar
+
     t0 = time.perf_counter()
     s = load_spec(spec)
-    res = run_sweep(s, out, workers=workers, scheduler=scheduler, warm_start=not no_warm_start,
-                    limit=limit, progress=not quiet)
+    with bar(total=len(s.points), desc="sweep", unit="point", disable=quiet) as b:
+        def shown(done, total, failed):
+            b.n = done
+            b.set_postfix(failed=failed, refresh=False)
+            b.refresh()
+
+        res = run_sweep(s, out, workers=workers, scheduler=scheduler, warm_start=not no_warm_start,
+                        limit=limit, progress=shown)
     out = Path(out)
     figure = ""
     if res.rows:

@@ -47,6 +47,8 @@ import numpy as np
 from ..errors import InputError, PinpedError, SolverError
 from ..io import atomic
 
+log = logging.getLogger(__name__)
+
 POINTS_DIR = "points"
 #: a point's generated model (points with model parameters)
 MODEL_FILE = "model.urdf"
@@ -290,14 +292,17 @@ def write_csv(path, rows, lead):
     atomic.write_text(path, buf.getvalue())
 
 
-def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None, progress=True,
+def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None, progress=None,
               client=None) -> SweepResult:
     """Solve every point of ``spec`` not already saved in ``out`` (at most ``limit`` of them).
 
     workers=0: serially in this process; else on Dask (``client``, or the cluster at ``scheduler``,
-    or a LocalCluster of ``workers`` processes). Returns the finished rows and what was solved."""
-    from tqdm import tqdm
-
+    or a LocalCluster of ``workers`` processes). Returns the finished rows and what was solved.
+    ``progress(done, total, failed)``: called at the start and after every finished point (the CLI
+    draws its bar with it; None or False: no calls); each finished point is also logged (INFO,
+    ``pinped.sweep.run``)."""
+    if not callable(progress):
+        progress = None
     t0 = time.perf_counter()
     out = Path(out)
     n = len(spec.points)
@@ -313,8 +318,14 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
     out.mkdir(parents=True, exist_ok=True)
     atomic.write_text(out / "spec.toml", spec.text)
     solved = []
-    bar = tqdm(total=n, initial=len(rows), desc="sweep", unit="point", disable=not progress,
-               file=sys.stderr, dynamic_ncols=True)
+
+    def report():
+        failed = sum(not r["converged"] for r in rows.values())
+        if progress is not None:
+            progress(len(rows), n, failed)
+        return failed
+
+    report()
 
     def finish(o: Outcome):
         if o.model_text:
@@ -328,22 +339,20 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
         rows[o.index] = o.row
         solved.append(ids[o.index])
         write_csv(out / "sweep.csv", [rows[j] for j in sorted(rows)], lead)
-        bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()), refresh=False)
-        bar.update(1)
+        failed = report()
+        log.info("sweep point %s: %s (%d of %d points done, %d failed)", ids[o.index], o.row["status"],
+                 len(rows), n, failed)
 
     lead = ["point", *spec.parameters, *spec.options]
     task = [(i, ids[i], _settings(spec, i, warm_start), spec.points[i]) for i in range(n)]
     seeds = _Seeds(parent, dict(rows), out, ids)  # the rows saved before this run
-    try:
-        if todo and client is not None:
-            _run_dask(client, task, todo, seeds, finish)
-        elif todo and (workers or scheduler):
-            with dask_client(workers, scheduler) as c:
-                _run_dask(c, task, todo, seeds, finish)
-        elif todo:
-            _run_serial(task, todo, seeds, finish)
-    finally:
-        bar.close()
+    if todo and client is not None:
+        _run_dask(client, task, todo, seeds, finish)
+    elif todo and (workers or scheduler):
+        with dask_client(workers, scheduler) as c:
+            _run_dask(c, task, todo, seeds, finish)
+    elif todo:
+        _run_serial(task, todo, seeds, finish)
     if rows:
         write_csv(out / "sweep.csv", [rows[j] for j in sorted(rows)], lead)
     return SweepResult(out, [rows[j] for j in sorted(rows)], solved, skipped, n - len(rows),

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import logging
 import math
 import time
 
@@ -25,6 +26,8 @@ from ..io import atomic
 from . import labels
 from .bike import CHAINRING_RADIUS, CRANK_RADIUS, PEDAL, SADDLE, TUBE_RADIUS, Bike, torus
 from .scene import NEUTRAL, Scene, activation_color, cylinder_pose
+
+log = logging.getLogger(__name__)
 
 ROOT = "pinped"
 #: model frame (y up) -> meshcat world (z up): rotation of +90 deg about x
@@ -260,10 +263,12 @@ def write_html(solution, path, model=None):
     return path
 
 
-def play_live(solution, model=None, loops=None, echo=print):
+def play_live(solution, model=None, loops=None, echo=None):
     """Serve the scene on 127.0.0.1 and play the motion at real time, ``loops`` times (None: until
     Ctrl-C). Frames are interpolated at wall-clock time, at most MAX_FPS per second; the readout
-    shows the nearest node."""
+    shows the nearest node. ``echo(line)`` gets the viewer's address (default: the
+    ``pinped.viz.playback`` logger, INFO)."""
+    echo = echo or log.info
     from .server import LocalServer
 
     pb = Playback(solution, model)
