@@ -222,3 +222,28 @@ def test_solvers_see_only_an_nlp():
     bad = [f"{mod} imports {dep}" for mod, edges in GRAPH.items() if LAYERS[layer_of(mod)][0] == "solvers"
            for dep in edges if layer_of(dep) not in allowed]
     assert not bad, "\n".join(bad)
+
+
+METHOD = ROOT.parent / "docs" / "method.md"
+
+
+def test_method_page_shows_the_layer_table():
+    """docs/method.md opens with the layers of pinped._layers, top to bottom."""
+    text = METHOD.read_text()
+    block = text[text.index("```\n") + 4:]
+    block = block[:block.index("```")]
+    shown = [line.split()[0] for line in block.splitlines() if line and not line.startswith(" ")]
+    assert shown == [name for name, _, _ in reversed(LAYERS)]
+
+
+def test_method_page_names_functions_that_exist():
+    """Every `pinped/<file>.py` `Name[.attr]` of the equation table of docs/method.md exists."""
+    import importlib
+    import re
+
+    rows = re.findall(r"^\| eq\. ([\d-]+) \|.*\| `pinped/([\w/]+)\.py` `([\w.]+)`", METHOD.read_text(), re.M)
+    assert {"5-13", "7", "9", "10", "14-16", "17", "25", "26", "27-29", "30"} <= {r[0] for r in rows}
+    for _, path, name in rows:
+        obj = importlib.import_module("pinped." + path.replace("/", "."))
+        for part in name.split("."):
+            obj = getattr(obj, part)
