@@ -35,6 +35,11 @@ LAYERS = (
 #: the only layers that may import click
 CLICK_LAYERS = ("cli",)
 
+#: modules whose importlib imports on attribute access are no edges: ``pinped/__init__`` names the
+#: public API (``pinped.solve``, ``pinped.Problem``, ...) lazily; every module imports that package
+#: first, so it sits at the bottom and imports nothing else when loaded
+FACADES = ("pinped",)
+
 
 def layer_of(module: str) -> int:
     """Index in LAYERS of the layer holding the dotted ``module`` name (longest matching prefix)."""

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pinped._layers import CLICK_LAYERS, LAYERS, layer_of
+from pinped._layers import CLICK_LAYERS, FACADES, LAYERS, layer_of
 
 ROOT = Path(__file__).resolve().parent.parent / "pinped"
 
@@ -49,17 +49,22 @@ def _targets(mod, pkg, node):
     return out
 
 
-def _dynamic_imports(tree):
+def _dynamic_imports(mod, pkg, tree):
     """A module that calls importlib.import_module imports every pinped module its string
-    constants name: {first import statement: [(module, [])]} (attached to an import statement so
-    that it gets a line number)."""
+    constants name (absolute, or relative to its package): {first import statement: [(module, [])]}
+    (attached to an import statement so that it gets a line number)."""
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and ast.unparse(n.func).endswith("import_module")]
-    if not calls:
+    if not calls or mod in FACADES:
         return {}
+    base = mod if pkg else mod.rsplit(".", 1)[0]
+
+    def absolute(s):
+        return base + s if s.startswith(".") else s
+
     names = [n for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
-             and n.value in MODULES]
+             and absolute(n.value) in MODULES]
     first = next(n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom)))
-    return {first: [(n.value, []) for n in names]}
+    return {first: [(absolute(n.value), []) for n in names]}
 
 
 def _parents(name):
@@ -76,7 +81,7 @@ def import_graph():
     for mod, (path, pkg) in MODULES.items():
         edges, ext, priv = {}, [], []
         tree = ast.parse(path.read_text(), str(path))
-        dynamic = _dynamic_imports(tree)
+        dynamic = _dynamic_imports(mod, pkg, tree)
         for node in ast.walk(tree):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
                 continue
@@ -197,6 +202,7 @@ def _probe(source, tmp_path, monkeypatch):
     ("from . import nlp", {"pinped.transcription.nlp"}),
     ("def f():\n    from ..solvers.newton import NewtonOptions", {"pinped.solvers", "pinped.solvers.newton"}),
     ("import importlib\nM = ('pinped.cli',)\nimportlib.import_module(M[0])", {"pinped.cli"}),
+    ("import importlib\nimportlib.import_module('.nlp', __package__)", {"pinped.transcription.nlp"}),
 ])
 def test_the_walker_sees_imports(source, expected, tmp_path, monkeypatch):
     """The walker finds module-level, function-level and importlib imports and the packages they
@@ -247,3 +253,14 @@ def test_method_page_names_functions_that_exist():
         obj = importlib.import_module("pinped." + path.replace("/", "."))
         for part in name.split("."):
             obj = getattr(obj, part)
+
+
+def test_the_facade_imports_nothing_when_loaded():
+    """pinped/__init__ (FACADES) loads only pinped.errors; its public names come on first use."""
+    import subprocess
+    import sys
+
+    code = "import sys, pinped; print(sorted(m for m in sys.modules if m.startswith('pinped')))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['pinped', 'pinped.errors']"
+    assert set(GRAPH["pinped"]) <= {"pinped.errors"}
