@@ -54,14 +54,17 @@ class Run:
         return self.nlp
 
 
-def start(name, t0=None, **options) -> Run:
+def start(name, t0=None, problem=None, **options) -> Run:
     """Stage 1: the registry entry ``name`` and its problem built with ``options`` (None values left
-    out: the problem's defaults). Options that are model parameters of the entry (e.g. the
-    bicycle-rider's bike fit) make its model first (``entry.make_model``)."""
+    out: the problem's defaults), or ``problem`` when given (one the entry built, e.g. with options
+    a caller chose). Options that are model parameters of the entry (e.g. the bicycle-rider's bike
+    fit) make its model first (``entry.make_model``)."""
     from .problems import registry
 
     t0 = time.perf_counter() if t0 is None else t0
     entry = registry.get(name)
+    if problem is not None:
+        return Run(entry, problem, t0)
     kw = {k: v for k, v in options.items() if v is not None}
     fit = {k: kw.pop(k) for k in list(kw) if k in entry.model_parameters}
     text = ""
@@ -143,10 +146,10 @@ def write(sol, out):
 
 
 def run(name, out=None, solver="newton", newton=None, checkpoint=None, callback=None, should_stop=None,
-        verbose=False, **build_options):
-    """Stages 1-5 for the ready-made problem ``name``: returns the packaged Solution, saved in
-    ``out`` unless it is None."""
-    r = start(name, **build_options)
+        verbose=False, problem=None, **build_options):
+    """Stages 1-5 for the ready-made problem ``name`` (built with ``build_options``, or the given
+    ``problem``): returns the packaged Solution, saved in ``out`` unless it is None."""
+    r = start(name, problem=problem, **build_options)
     r.transcription()
     guess = initial_guess(r, solver, checkpoint, should_stop)
     sol = solve(r, guess, solver, newton, callback, should_stop, verbose)
