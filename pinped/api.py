@@ -98,7 +98,8 @@ def package(problem, nlp, res, solver, wall, t_setup=0.0) -> Solution:
         activation=W[:, lay.a], excitation=W[:, lay.u_muscle], muscle_names=problem.muscle_names,
         goal_values=nlp.goal_values(res.x) if finite else {}, history=res.history,
         model_path=str(problem.model.path or ""))
-    sol.extra.update({k: v for k, v in res.info.items()})
+    own = set(Solution.__dataclass_fields__)  # the solver's copies of them (unknowns, ...) stay out
+    sol.extra.update({k: v for k, v in res.info.items() if k not in own})
     sol.extra["status_code"] = res.code.value
     sol.extra["setup_time_s"] = t_setup
     sol.extra["convergence_order"] = convergence_order(sol.residual_history)

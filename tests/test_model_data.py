@@ -82,12 +82,14 @@ def _a_solution():
                     control_names=["u"], x=np.zeros(1), lam=np.zeros(0), lam_bounds=np.zeros(0))
 
 
-def test_cli_run_solve_leaves_the_callers_newton_options_alone(tmp_path, capfd):
+def test_cli_run_solve_leaves_the_callers_newton_options_alone(tmp_path, capfd, caplog):
     from pinped.cli import run_solve
     from pinped.solvers.newton import NewtonOptions
 
     mine = NewtonOptions(tol=1e-8, max_iter=50, verbose=False)
     before = dataclasses.asdict(mine)
-    sol = run_solve("simple-pedaling", str(tmp_path / "out"), quiet=False, newton=mine, nodes=11)
+    with caplog.at_level(logging.WARNING, logger="pinped"):
+        sol = run_solve("simple-pedaling", str(tmp_path / "out"), quiet=False, newton=mine, nodes=11)
     assert sol.converged and dataclasses.asdict(mine) == before
+    assert "left out of the summary" not in caplog.text  # the solver's own copies of fields stay out
     assert "iter" in capfd.readouterr().out  # the CLI printed its progress lines, the options stayed quiet
