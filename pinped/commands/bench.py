@@ -1,18 +1,21 @@
-"""``pinped bench ...``: benchmarks (scaling study, solver comparison, robustness suite).
-Each benchmark module under :mod:`pinped.bench` adds its own sub-command to this group; the modules
-are imported only when a ``bench`` sub-command is looked up, so ``pinped --help`` stays fast."""
+"""``pinped bench ...``: benchmarks (scaling study, solver comparison, robustness suite, iteration
+cost). The commands live in ``pinped.commands.bench_*``, one module per benchmark of
+:mod:`pinped.bench` (which knows nothing of click); they are imported only when a ``bench``
+sub-command is looked up, so ``pinped --help`` stays fast."""
 import importlib
 
 import click
 
-from ..cli import main
+from .root import main
 
-BENCH_MODULES = ("pinped.bench.scaling", "pinped.bench.solvers", "pinped.bench.robustness",
-                "pinped.bench.iteration")
+#: module -> the click command it defines
+BENCH_MODULES = {"pinped.commands.bench_scaling": "scaling_cmd", "pinped.commands.bench_solvers": "solvers_cmd",
+                 "pinped.commands.bench_robustness": "robustness_cmd",
+                 "pinped.commands.bench_iteration": "iteration_cmd"}
 
 
 class LazyBenchGroup(click.Group):
-    """A group whose sub-commands register themselves when their modules are first imported."""
+    """A group that adds the commands of BENCH_MODULES when a sub-command is first looked up."""
 
     _loaded = False
 
@@ -20,9 +23,9 @@ class LazyBenchGroup(click.Group):
         if LazyBenchGroup._loaded:
             return
         LazyBenchGroup._loaded = True
-        for mod in BENCH_MODULES:
+        for mod, name in BENCH_MODULES.items():
             try:
-                importlib.import_module(mod)
+                self.add_command(getattr(importlib.import_module(mod), name))
             except ModuleNotFoundError as e:
                 if e.name != mod:  # a real missing dependency inside the module: report it
                     raise

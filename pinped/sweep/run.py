@@ -47,6 +47,8 @@ import numpy as np
 from ..errors import InputError, PinpedError, SolverError
 from ..io import atomic
 
+log = logging.getLogger(__name__)
+
 POINTS_DIR = "points"
 #: a point's generated model (points with model parameters)
 MODEL_FILE = "model.urdf"
@@ -163,11 +165,14 @@ def _flatten(d, prefix=""):
     return out
 
 
-def figures(entry, problem, sol) -> dict:
+def figures(run, sol, earlier_iterations=0) -> dict:
     """The point's own figures: goal values, peak activation per muscle, the muscles' work per
     joint and its hip / knee / ankle split (pinped.muscles.work; over the last crank cycle of a
-    pedaling problem, else the whole motion), and the scalars of the problem's ``summarize`` (also
-    added to the Solution's summary)."""
+    pedaling problem, else the whole motion), and the scalars of the problem's ``summarize``
+    (added to the Solution's summary with the run's timings, :func:`pinped.pipeline.package`)."""
+    from .. import pipeline
+
+    problem = run.problem
     out = {f"goal_{k}": float(v) for k, v in sol.goal_values.items()}
     for j, m in enumerate(sol.muscle_names):
         out[f"peak_activation_{m}"] = float(np.max(sol.activation[:, j]))
@@ -175,17 +180,14 @@ def figures(entry, problem, sol) -> dict:
         from ..muscles.work import joint_work, work_split
 
         nodes = None
-        if getattr(problem, "pedaling", None) is not None:
-            from ..problems.pedaling import last_cycle
+        from ..problems.pedaling import PedalingSetup, last_cycle
 
+        if isinstance(problem.setup, PedalingSetup):
             nodes = last_cycle(problem)
-        work = joint_work(problem.model, sol, nodes)
+        work = joint_work(problem.functions, sol, nodes)
         out.update({f"joint_work_{c}_J": w for c, w in work.items()})
         out.update(work_split(work))
-    if entry.summarize:
-        extra = entry.summarize(problem, sol)
-        sol.extra.update(extra)
-        out.update(_flatten(extra))
+    out.update(_flatten(pipeline.package(run, sol, earlier_iterations)))
     return out
 
 
@@ -212,38 +214,31 @@ def solve_point(index, point, settings, parameters, parent) -> Outcome:
 
 
 def _solve_point(index, point, settings, parameters, parent) -> Outcome:
-    from ..api import solve
-    from ..problems import registry
+    from .. import pipeline
     from ..solvers.newton import NewtonOptions
-    from ..transcription import Transcription
 
     t0 = time.perf_counter()
     seed, seed_point = (parent.seed, parent.seed_point) if parent is not None else (None, None)
     row = {"point": point, **settings["build_options"]}
     start, iters, wall, sol, text = "cold", 0, 0.0, None, ""
     try:
-        entry = registry.get(settings["problem"])
-        kw = dict(settings["build_options"])
-        fit = {k: kw.pop(k) for k in list(kw) if k in entry.model_parameters}
-        if fit:
-            kw["model"], text = entry.make_model(**fit)
-        problem = entry.build(**kw)
-        nlp = Transcription(problem)
-        opts = NewtonOptions(**settings["solver_options"], verbose=False)
+        run = pipeline.start(settings["problem"], t0=t0, **settings["build_options"])
+        problem, text = run.problem, run.model_text
+        run.transcription()
+        opts = NewtonOptions(**settings["solver_options"])
         if seed is not None:
             start = f"warm:{seed_point}"
             warm = replace(opts, max_iter=min(opts.max_iter, settings["warm_max_iter"]))
             try:
-                sol = solve(problem, initial_guess=_onto_model(problem, seed) if fit else seed,
-                            options=warm, nlp=nlp)
+                sol = pipeline.solve(run, _onto_model(problem, seed) if run.model_parameters else seed, newton=warm)
                 iters, wall = sol.iterations, sol.wall_time_s
             except PinpedError:  # e.g. a layout the seed does not fit: start cold instead
                 sol = None
         if sol is None or not sol.converged:
             start = "cold" if seed is None else start + "+cold"
-            sol = solve(problem, initial_guess=entry.guess(problem), options=opts, nlp=nlp)
+            sol = pipeline.solve(run, pipeline.initial_guess(run), newton=opts)
             iters, wall = iters + sol.iterations, wall + sol.wall_time_s
-        figs = figures(entry, problem, sol)
+        figs = figures(run, sol, iters - sol.iterations)
     except Exception as e:  # noqa: BLE001 -- a failed point is recorded, the sweep goes on
         row.update(converged=False, status="error", iterations=iters, start=start,
                    task_time_s=time.perf_counter() - t0, peak_rss_mb=_peak_rss_mb(),
@@ -297,14 +292,17 @@ def write_csv(path, rows, lead):
     atomic.write_text(path, buf.getvalue())
 
 
-def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None, progress=True,
+def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None, progress=None,
               client=None) -> SweepResult:
     """Solve every point of ``spec`` not already saved in ``out`` (at most ``limit`` of them).
 
     workers=0: serially in this process; else on Dask (``client``, or the cluster at ``scheduler``,
-    or a LocalCluster of ``workers`` processes). Returns the finished rows and what was solved."""
-    from tqdm import tqdm
-
+    or a LocalCluster of ``workers`` processes). Returns the finished rows and what was solved.
+    ``progress(done, total, failed)``: called at the start and after every finished point (the CLI
+    draws its bar with it; None or False: no calls); each finished point is also logged (INFO,
+    ``pinped.sweep.run``)."""
+    if not callable(progress):
+        progress = None
     t0 = time.perf_counter()
     out = Path(out)
     n = len(spec.points)
@@ -320,8 +318,14 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
     out.mkdir(parents=True, exist_ok=True)
     atomic.write_text(out / "spec.toml", spec.text)
     solved = []
-    bar = tqdm(total=n, initial=len(rows), desc="sweep", unit="point", disable=not progress,
-               file=sys.stderr, dynamic_ncols=True)
+
+    def report():
+        failed = sum(not r["converged"] for r in rows.values())
+        if progress is not None:
+            progress(len(rows), n, failed)
+        return failed
+
+    report()
 
     def finish(o: Outcome):
         if o.model_text:
@@ -335,22 +339,20 @@ def run_sweep(spec, out, workers=2, scheduler=None, warm_start=True, limit=None,
         rows[o.index] = o.row
         solved.append(ids[o.index])
         write_csv(out / "sweep.csv", [rows[j] for j in sorted(rows)], lead)
-        bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()), refresh=False)
-        bar.update(1)
+        failed = report()
+        log.info("sweep point %s: %s (%d of %d points done, %d failed)", ids[o.index], o.row["status"],
+                 len(rows), n, failed)
 
     lead = ["point", *spec.parameters, *spec.options]
     task = [(i, ids[i], _settings(spec, i, warm_start), spec.points[i]) for i in range(n)]
     seeds = _Seeds(parent, dict(rows), out, ids)  # the rows saved before this run
-    try:
-        if todo and client is not None:
-            _run_dask(client, task, todo, seeds, finish)
-        elif todo and (workers or scheduler):
-            with dask_client(workers, scheduler) as c:
-                _run_dask(c, task, todo, seeds, finish)
-        elif todo:
-            _run_serial(task, todo, seeds, finish)
-    finally:
-        bar.close()
+    if todo and client is not None:
+        _run_dask(client, task, todo, seeds, finish)
+    elif todo and (workers or scheduler):
+        with dask_client(workers, scheduler) as c:
+            _run_dask(c, task, todo, seeds, finish)
+    elif todo:
+        _run_serial(task, todo, seeds, finish)
     if rows:
         write_csv(out / "sweep.csv", [rows[j] for j in sorted(rows)], lead)
     return SweepResult(out, [rows[j] for j in sorted(rows)], solved, skipped, n - len(rows),
