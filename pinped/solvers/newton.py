@@ -47,9 +47,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..transcription.scaling import ScaledNLP
 from .linalg import SingularMatrix, SymmetricSolver
 from .saddle import SaddleSystem
+from .scaling import ScaledNLP
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +98,7 @@ class NewtonOptions:
     check_inertia: at convergence, check that the Newton matrix has the inertia of a minimum.
     verbose: log every iteration at INFO level (logger ``pinped.solvers.newton``).
     scaling: iterate on the NLP in units of each variable's typical magnitude at x0
-    (``nlp.variable_scale(x0)``, :mod:`pinped.transcription.scaling`); the history's |E|, ``tol``
+    (``nlp.variable_scale(x0)``, :mod:`pinped.solvers.scaling`); the history's |E|, ``tol``
     and ``delta`` are then in scaled units (the constraints keep theirs).
     """
 
@@ -428,7 +428,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     lam0 = np.zeros(nlp.m) if lam0 is None else np.asarray(lam0, float)
     nb = len(nlp.bound_rows()[0])
     lam_bounds0 = np.zeros(nb) if lam_bounds0 is None else np.asarray(lam_bounds0, float)
-    scale = np.asarray(nlp.variable_scale(x0), float) if o.scaling else np.ones(nlp.n)
+    typical = getattr(nlp, "variable_scale", None)
+    scale = np.asarray(typical(x0), float) if o.scaling and typical else np.ones(nlp.n)
     if not np.all(np.isfinite(scale)) or np.all(scale == 1.0):
         return _solve(nlp, np.concatenate([x0, lam0, lam_bounds0]), o, callback, should_stop)
     scaled = ScaledNLP(nlp, scale)

@@ -41,7 +41,7 @@ class NLP:
 
     def variable_scale(self, x) -> np.ndarray:
         """Typical magnitude of each variable near x, (n,) >= 1 (the Newton method's variable
-        scaling, :mod:`pinped.transcription.scaling`); subclasses that know which variables are
+        scaling, :mod:`pinped.solvers.scaling`); subclasses that know which variables are
         of one kind return one factor per kind. The generic NLP: no scaling (ones)."""
         return np.ones(self.n)
 

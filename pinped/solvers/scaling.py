@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .nlp import NLP
 
-
-class ScaledNLP(NLP):
-    """``nlp`` seen in the scaled variables xs = x / scale (``scale``: (n,), > 0)."""
+class ScaledNLP:
+    """``nlp`` (the interface of :class:`pinped.transcription.nlp.NLP`) seen in the scaled variables
+    xs = x / scale (``scale``: (n,), > 0)."""
 
     def __init__(self, nlp, scale):
         self.inner = nlp
@@ -50,6 +49,11 @@ class ScaledNLP(NLP):
 
     def hessian(self, xs, lam, sigma=1.0):
         return self._hess_factor * self.inner.hessian(xs * self.scale, lam, sigma)
+
+    def bound_rows(self):
+        """The inner NLP's bound rows with the bounds in scaled units."""
+        k, sign, b = self.inner.bound_rows()
+        return k, sign, b / self.scale[k]
 
     def variable_name(self, i):
         return self.inner.variable_name(i)
