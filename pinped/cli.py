@@ -208,9 +208,11 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
               help="start from a saved solution (any node count)")
 @click.option("--quiet", is_flag=True, help="no per-iteration lines")
 @click.option("--reference", type=click.Choice(["synthetic", "measured"]), default=None,
-              help="pedaling: tracked pedal angle (default synthetic; measured = Park et al. 2022)")
-@click.option("--exact-cadence", is_flag=True, default=None, help="pedaling: final crank angle 2 pi x cycles")
-@click.option("--steady", is_flag=True, default=None, help="pedaling: end state = start state (crank + 2 pi x cycles)")
+              help="pedaling: tracked pedal angle (default measured = Park et al. 2022)")
+@click.option("--exact-cadence/--no-exact-cadence", default=None,
+              help="pedaling: final crank angle 2 pi x cycles (implied by --steady)")
+@click.option("--steady/--no-steady", default=None,
+              help="pedaling: end state = start state, crank + 2 pi x cycles (default on)")
 @click.option("--symmetric", is_flag=True, default=None, help="pedaling: left activations = right half a cycle earlier")
 @click.option("--effort-weighting", type=click.Choice(["none", "force", "volume"]), default=None,
               help="pedaling: weights of the squared excitations (default none)")

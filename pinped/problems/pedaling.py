@@ -20,8 +20,10 @@ Cost (eq. 30), integrated over [0, T]:
 with theta the crank angle, beta the pedal (foot) angles hip + knee + ankle (absolute foot angle in
 the plane: the pelvis is level and every joint turns about +z; 0 = foot frame level, toe up > 0) and
 ref a Fourier series (``harmonics`` terms) fitted by least squares to the reference CSV
-(``reference_csv``; default ``pinped/data/pedal_angle_reference.csv``, built by
-``tools/make_pedal_reference.py`` from the ankle key points of ``reference/``).
+(``reference_csv``; default the measured profile ``pinped/data/pedal_angle_park2022.csv``,
+``reference="synthetic"``: ``pinped/data/pedal_angle_reference.csv``, built by
+``tools/make_pedal_reference.py`` from the ankle key points of ``reference/``). By default the window
+is a steady state (``steady``): the crank turns exactly ``cycles`` revolutions.
 Units: (rad/s)^2, rad^2, excitation^2; the weights are per second of motion.
 """
 from __future__ import annotations
@@ -132,17 +134,21 @@ def pedal_angle(node, side):
 
 def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle=WORK_PER_CYCLE,
           w_speed=W_SPEED, w_pedal=W_PEDAL, w_effort=W_EFFORT, reference_csv=None, periodic=False,
-          quadrature=None, load="constant", harmonics=HARMONICS, model=None, reference="synthetic",
-          exact_cadence=False, steady=False, symmetric=False, effort_weighting="none",
+          quadrature=None, load="constant", harmonics=HARMONICS, model=None, reference="measured",
+          exact_cadence=False, steady=True, symmetric=False, effort_weighting="none",
           crank_inertia=None) -> Problem:
     """The pedaling problem. ``nodes`` overrides ``dt`` (nodes = cycles x cycle / dt + 1 by default);
     ``periodic=True`` solves one cycle with q, v (crank: + 2 pi) and activations periodic.
 
-    Options (all off by default, the default problem is eq. 30 as above):
-    ``reference`` "synthetic" or "measured" (Park et al. 2022; ``reference_csv`` overrides it);
-    ``exact_cadence`` fixes the final crank angle at 2 pi x cycles (mean cadence exact);
-    ``steady`` makes q, v of the independent coordinates periodic over the window (crank
-    + 2 pi x cycles; implies the exact cadence); ``symmetric`` links the left activations to the right
+    Formulation (docs/pedaling.md): by default the feet track the measured pedal angle
+    (``reference="measured"``, Park et al. 2022; "synthetic": the profile built from ankle key
+    points; ``reference_csv`` overrides both) and the window is a steady state (``steady=True``: q, v
+    of the independent coordinates at the end equal those at the start, crank + 2 pi x cycles, so
+    the window turns exactly ``cycles`` revolutions at ``cadence_rpm`` against ``work_per_cycle`` J
+    per revolution); ``steady=False`` leaves the final state free (with ``reference="synthetic"``
+    the problem solved before these defaults). Options, off by default:
+    ``exact_cadence`` fixes the final crank angle at 2 pi x cycles (mean cadence exact; implied by
+    ``steady``); ``symmetric`` links the left activations to the right
     ones half a revolution earlier (:func:`symmetry_links`); ``effort_weighting`` "none", "force" or
     "volume" (:func:`effort_weights`); ``crank_inertia`` the crank's moment of inertia about its
     axis (kg m^2; None keeps the model's 0.01)."""
@@ -295,6 +301,8 @@ def summarize(problem, solution) -> dict:
 
     * ``cadence_rpm``: mean cadence (crank angle turned / time); ``final_cadence_rpm``: crank speed
       at the last node; ``revolutions_last_cycle``: crank angle turned / 2 pi;
+      ``window_revolutions``, ``window_cadence_rpm``: the same over the whole window (exactly
+      ``cycles`` and the target cadence with ``steady`` or ``exact_cadence``);
     * ``work_last_cycle_J``: work the load absorbed over the last cycle's duration (J, trapezoid of
       -tau_load v like the collocation); ``work_per_revolution_J``: that work divided by
       ``revolutions_last_cycle``; ``mean_power_W``: that work / T;
@@ -318,6 +326,8 @@ def summarize(problem, solution) -> dict:
     turned = float(q[-1, ic] - q[0, ic])
     revs = turned / (2 * np.pi)
     cadence = turned / (t[-1] - t[0]) * 60.0 / (2 * np.pi)
+    crank = np.asarray(solution.q)[:, ic]
+    window_revs = float(crank[-1] - crank[0]) / (2 * np.pi)
     work = -float(np.trapezoid(load_torque(st, v[:, ic]) * v[:, ic], t))
     Q, V = np.asarray(solution.q), np.asarray(solution.v)
     gap_q = gap_v = 0.0
@@ -347,6 +357,8 @@ def summarize(problem, solution) -> dict:
     split = work_split(t, moments, revs)
     out = dict(cadence_rpm=float(cadence), final_cadence_rpm=float(V[-1, ic] * 60 / (2 * np.pi)),
                revolutions_last_cycle=revs, work_last_cycle_J=work, work_per_revolution_J=work / revs,
+               window_revolutions=window_revs,
+               window_cadence_rpm=window_revs * 60.0 / float(solution.time[-1] - solution.time[0]),
                mean_power_W=work / (t[-1] - t[0]),
                steady_state_gap=dict(q_rad=float(gap_q), v_rad_s=float(gap_v)),
                pedal_angle_rms_deg=float(np.degrees(np.sqrt(np.mean(np.concatenate(err) ** 2)))),
