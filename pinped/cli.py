@@ -217,6 +217,8 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
 @click.option("--effort-weighting", type=click.Choice(["none", "force", "volume"]), default=None,
               help="pedaling: weights of the squared excitations (default none)")
 @click.option("--crank-inertia", type=float, default=None, help="pedaling: crank inertia, kg m^2 (default 0.01)")
+@click.option("--knee", type=click.Choice(["gait10dof18musc", "2D_gait"]), default=None,
+              help="pedaling: knee geometry of the muscle paths (default gait10dof18musc)")
 def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet,
               **pedaling_opts):
     """Solve a ready-made PROBLEM (simple-pedaling, pedaling) and write DIR/summary.json,

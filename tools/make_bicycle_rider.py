@@ -1,6 +1,8 @@
 """Generate ``models/bicycle_rider.urdf`` (every number traceable) and compare it with OpenSim.
 
-Usage: ``python tools/make_bicycle_rider.py [--reference DIR] [--out FILE] [--validate] [--smoothing]``.
+Usage: ``python tools/make_bicycle_rider.py [--reference DIR] [--knee {gait10dof18musc,2D_gait}] [--out FILE]
+[--validate] [--smoothing]``. ``--knee 2D_gait`` writes ``models/bicycle_rider_2dgait_knee.urdf``, the
+paths with 2D_gait's fixed knee centre (the shipped model before the gait10dof18musc knee).
 
 The generator is :mod:`pinped.model.bicycle` (also ``pinped model bicycle-rider`` with bike-fit
 parameters); its data are the 2D_gait rows of the OpenSim reference tables (segments.csv, muscles.csv,
@@ -18,7 +20,11 @@ Choices made in the generator (documented in docs/models.md):
   into it by the subtalar offset; the pedal pin is the MTP joint centre;
 * the left leg mirrors the right one (z -> -z), muscles included;
 * OpenSim's MovingPathPoints (quadriceps insertions) become polynomials of the knee angle, least
-  squares through the spline knots within the knee range; conditional points become smooth via points
+  squares through the spline knots within the knee range; with the gait10dof18musc knee (default)
+  every shank point of a muscle crossing the knee (RF, VAS, HAMS, BFsh) becomes a polynomial of the
+  knee angle that puts it where gait10dof18musc's moving knee centre puts it relative to the thigh
+  (OpenSim's splines evaluated, least squares on the knee range + 5 deg of flexion);
+  conditional points become smooth via points
   (``<pinped:via>``); bounds at or beyond the coordinate's range are dropped (written as inf).
 """
 from __future__ import annotations
@@ -32,11 +38,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pinped.model.bicycle import (DATA, MODEL, MOVING_DEGREE, VIA_WIDTH, BikeFit, Reference,  # noqa: E402
-                                  _rows, _text)
+from pinped.model.bicycle import (DATA, KNEE, KNEES, MODEL, MOVING_DEGREE, VIA_WIDTH, BikeFit,  # noqa: E402
+                                  Reference, _rows, _text)
 
 REFERENCE = ROOT / "tests" / "data" / "reference"  # vendored copies, see its README.md
 OUT = ROOT / "pinped" / "models" / "bicycle_rider.urdf"  # models/ in the checkout links there
+OUT_2D_GAIT_KNEE = ROOT / "pinped" / "models" / "bicycle_rider_2dgait_knee.urdf"
 __all__ = ["MODEL", "Reference", "urdf", "opensim_comparison", "comparison_table", "smoothing_effect"]
 
 
@@ -46,8 +53,9 @@ def urdf(R: Reference, via_width: float = VIA_WIDTH) -> tuple[str, list]:
     return _text(R, BikeFit(), via_width)
 
 
-def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r") -> dict:
-    """Errors of ``model``'s paths against ``mtu_length_moment_arm_check.csv`` (2D_gait rows):
+def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r", opensim_model: str = MODEL) -> dict:
+    """Errors of ``model``'s paths against ``mtu_length_moment_arm_check.csv`` (the rows of
+    ``opensim_model``, 2D_gait or gait10dof18musc; the muscles have the same names in both):
     {muscle: dict(length=(n,) m, arms=(n, 3) m (hip, knee, ankle), n_active=(n,))}, model minus
     OpenSim, on OpenSim's pose grid with hip_<side>, knee_<side>, ankle_<side> set to OpenSim's
     hip_flexion_r, knee_angle_r, ankle_angle_r (the pelvis frame is the ground's, see above)."""
@@ -58,7 +66,11 @@ def opensim_comparison(model, ref: Path = REFERENCE, side: str = "r") -> dict:
     cols = [model.coordinate_index(f"{j}_{side}") for j in ("hip", "knee", "ankle")]
     fun = path_function(model)
     out = {}
-    for r in _rows(ref, "mtu_length_moment_arm_check.csv"):
+    import csv
+
+    with open(Path(ref) / "mtu_length_moment_arm_check.csv", newline="") as f:
+        check = [r for r in csv.DictReader(f) if r["model"] == opensim_model]
+    for r in check:
         q = np.array(model.reference_pose, float)
         q[cols] = np.radians([float(r[c]) for c in ("hip_flexion_r_deg", "knee_angle_r_deg", "ankle_angle_r_deg")])
         l, Rm = (np.asarray(x) for x in fun(q))
@@ -82,7 +94,7 @@ def comparison_table(errors: dict) -> str:
     return "\n".join(lines)
 
 
-def smoothing_effect(ref: Path = DATA, sharp_width: float = 1e-4) -> str:
+def smoothing_effect(ref: Path = DATA, sharp_width: float = 1e-4, knee: str = KNEE) -> str:
     """Effect of the smooth via points: each right-leg muscle with a via point, swept over its via
     coordinate (others 0) in 0.1-deg steps, smooth (VIA_WIDTH) minus nearly sharp (``sharp_width``,
     OpenSim's on/off switch) path; moment arms compared more than 0.01 rad from the switch."""
@@ -90,7 +102,7 @@ def smoothing_effect(ref: Path = DATA, sharp_width: float = 1e-4) -> str:
     from pinped.muscles.path import path_function
     from pinped.muscles.spec import ViaPoint
 
-    R = Reference(ref)
+    R = Reference(ref, knee=knee)
     smooth = load_model(None, text=urdf(R)[0])
     sharp = load_model(None, text=urdf(R, sharp_width)[0])
     fs, fh = path_function(smooth), path_function(sharp)
@@ -123,15 +135,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference", type=Path, default=DATA,
                     help="folder of the reference tables (default: the vendored pinped/data/bicycle_rider)")
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--knee", choices=KNEES, default=KNEE,
+                    help="knee geometry of the muscle paths (default %(default)s)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="default: pinped/models/bicycle_rider.urdf, or bicycle_rider_2dgait_knee.urdf with --knee 2D_gait")
     ap.add_argument("--validate", action="store_true",
                     help="also load the written model and print its errors against OpenSim's paths "
                          "(needs tests/data/reference/mtu_length_moment_arm_check.csv)")
     ap.add_argument("--smoothing", action="store_true",
                     help="also print the effect of the smooth via points (smooth minus sharp switch)")
     args = ap.parse_args(argv)
-    R = Reference(args.reference)
+    R = Reference(args.reference, knee=args.knee)
     text, notes = urdf(R)
+    args.out = args.out or (OUT if args.knee == "gait10dof18musc" else OUT_2D_GAIT_KNEE)
     from pinped.io.atomic import write_text
 
     write_text(args.out, text)
@@ -139,13 +155,15 @@ def main(argv=None):
     print(f"wrote {args.out}")
     print(f"foot lumped: mass {M:.6g} kg, COM {np.round(C, 7)}, Izz {I[2, 2]:.6g} kg m^2")
     for name, pt, worst in notes:
-        print(f"{name} {pt}: degree-{MOVING_DEGREE} polynomial, max knot residual {1e3 * worst:.3f} mm")
+        print(f"{name} {pt}: polynomial of the knee angle, max residual {1e3 * worst:.3f} mm")
     if args.validate:
         from pinped.model import load_model
 
-        print(comparison_table(opensim_comparison(load_model(args.out), REFERENCE)))
+        for osim in ("gait10dof18musc", MODEL):
+            print(f"against OpenSim's {osim}:")
+            print(comparison_table(opensim_comparison(load_model(args.out), REFERENCE, opensim_model=osim)))
     if args.smoothing:
-        print(smoothing_effect(args.reference))
+        print(smoothing_effect(args.reference, knee=args.knee))
 
 
 if __name__ == "__main__":

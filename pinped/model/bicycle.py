@@ -49,6 +49,16 @@ log = logging.getLogger(__name__)
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "bicycle_rider"
 MODEL = "2D_gait"
+#: knee geometry of the muscle paths: "gait10dof18musc" (default) puts the points on the shank of the
+#: muscles that cross the knee where gait10dof18musc's moving knee centre (Yamaguchi & Zajac 1989,
+#: ``knee_translation_splines.csv``) puts them relative to the thigh; "2D_gait" keeps 2D_gait's
+#: fixed knee centre for them (the paths of ``models/bicycle_rider_2dgait_knee.urdf``)
+KNEES = ("gait10dof18musc", "2D_gait")
+KNEE = "gait10dof18musc"
+#: degree of the knee-angle polynomials of the shank points with the gait10dof18musc knee, and the
+#: range they are fitted on: the knee's range (-120 .. 10 deg) plus RANGE_MARGIN_DEG on the flexed
+#: side (OpenSim extrapolates its splines linearly past their last knot, and so does the fit)
+KNEE_DEGREE = 9
 
 CRANK_MASS, CRANK_IZZ = 1.0, 0.01  # kg, kg m^2: not in the reference data (as simple_pedal.urdf)
 MOVING_DEGREE = 5            # degree of the knee-angle polynomials of the quadriceps insertions
@@ -108,8 +118,11 @@ class Reference:
     """The 2D_gait rows of the reference tables, in the frames of the URDF links, segments scaled
     by ``scales`` (thigh, shank, foot length factors)."""
 
-    def __init__(self, ref: Path = DATA, scales=(1.0, 1.0, 1.0)):
+    def __init__(self, ref: Path = DATA, scales=(1.0, 1.0, 1.0), knee: str = KNEE):
+        if knee not in KNEES:
+            raise InputError(f"bicycle-rider: knee geometry '{knee}'; expected one of {', '.join(KNEES)}")
         self.ref = Path(ref)
+        self.knee_model = knee
         self.seg = {r["body"]: r for r in _rows(ref, "segments.csv")}
         self.mus = _rows(ref, "muscles.csv")
         self.pts = _rows(ref, "muscle_path_points.csv")
@@ -124,6 +137,83 @@ class Reference:
         self.mtp = (_joint_offset(s["calcn_r"]) + _joint_offset(s["toes_r"])) * fs
         self.ranges = {c: _range(s[b]["coordinate_range_rad"])
                        for c, b in (("hip", "femur_r"), ("knee", "tibia_r"), ("ankle", "talus_r"))}
+        if knee == "gait10dof18musc":
+            self._translation = self._knee_translation()
+
+    def _knee_translation(self):
+        """(x(q), y(q)) of gait10dof18musc's tibia origin in the femur frame (SimmSplines of the
+        knee angle, ``knee_translation_splines.csv``)."""
+        from .spline import simm_spline
+
+        path = self.ref / "knee_translation_splines.csv"
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if r["model"] == "gait10dof18musc"]
+        out = []
+        for axis in ("translation1", "translation2"):
+            kn = sorted((float(r["knee_angle_rad"]), float(r["translation_m"])) for r in rows
+                        if r["transform_axis"] == axis)
+            if len(kn) < 4:
+                raise InputError(f"{path}: fewer than 4 knots of knee_r {axis}")
+            out.append(simm_spline(*zip(*kn)))
+        return out
+
+    def knee_shift(self, q):
+        """(len(q), 3) displacement (m, thigh frame) of the moving knee centre from the model's fixed
+        one at knee angles ``q`` (rad): gait10dof18musc's translation scaled to 2D_gait's femur (the
+        factor that maps its value at q = 0 onto 2D_gait's fixed centre) and by the thigh scale;
+        zero at q = 0."""
+        tx, ty = self._translation
+        t0 = np.array([float(tx(0.0)), float(ty(0.0))])
+        c = self.knee[:2] / self.scales["thigh"]  # 2D_gait's fixed centre, unscaled
+        s = float(np.linalg.norm(c) / np.linalg.norm(t0))
+        q = np.atleast_1d(np.asarray(q, float))
+        t = np.column_stack([tx(q), ty(q)])
+        out = np.zeros((len(q), 3))
+        out[:, :2] = self.scales["thigh"] * s * (t - t0)
+        return out
+
+    def knee_fit_range(self):
+        """Knee angles (rad) the shank points of the gait10dof18musc knee are fitted on."""
+        lo, hi = self.ranges["knee"]
+        return np.linspace(lo - np.radians(RANGE_MARGIN_DEG), hi, 541)
+
+    def crosses_knee(self, muscle):
+        """Whether the path of ``muscle`` (OpenSim name) runs from the pelvis or femur to the tibia."""
+        bodies = {p["body"] for p in self.pts if p["muscle"] == muscle}
+        return "tibia_r" in bodies and bool(bodies & {"pelvis", "femur_r"})
+
+    def shank_point_polynomials(self, local):
+        """Ascending coefficients (x, y, z) of the knee-angle polynomials of a shank point that sits
+        at ``local(q)`` ((n, 3) m, shank frame) on gait10dof18musc's moving knee, expressed on the
+        model's fixed knee: local(q) + R(q)^T shift(q), R the knee rotation about z; and the max fit
+        residual (m) on ``knee_fit_range``."""
+        q = self.knee_fit_range()
+        d = self.knee_shift(q)
+        c, s = np.cos(q), np.sin(q)
+        p = np.asarray(local(q), float).copy()
+        p[:, 0] += c * d[:, 0] + s * d[:, 1]
+        p[:, 1] += -s * d[:, 0] + c * d[:, 1]
+        coeffs, worst = [], 0.0
+        for k in range(3):
+            if np.ptp(p[:, k]) < 1e-15:
+                coeffs.append(np.array([p[0, k]]))
+                continue
+            cf = np.polynomial.polynomial.polyfit(q, p[:, k], KNEE_DEGREE)
+            worst = max(worst, float(np.max(np.abs(np.polynomial.polynomial.polyval(q, cf) - p[:, k]))))
+            coeffs.append(cf)
+        return coeffs, worst
+
+    def moving_splines(self, muscle):
+        """q -> (n, 3) location (m, unscaled, tibia frame) of ``muscle``'s moving point: OpenSim's
+        SimmSplines through the knots (``location_times_scale_m``)."""
+        from .spline import simm_spline
+
+        fs = []
+        for ax in "xyz":
+            kn = sorted((float(r["coordinate_value_rad"]), float(r["location_times_scale_m"]))
+                        for r in self.spl if r["muscle"] == muscle and r["axis"] == ax)
+            fs.append(simm_spline(*zip(*kn)) if len(kn) > 1 else (lambda q, v=kn[0][1]: np.full_like(q, v)))
+        return lambda q: np.column_stack([f(q) for f in fs])
 
     def body(self, name, scale=1.0):
         """Mass, COM and inertia of an OpenSim body, lengths scaled by ``scale`` (mass kept)."""
@@ -246,12 +336,29 @@ def _muscles(R: Reference, side: str, via_width: float, fibre_scale=None) -> tup
                  f'v_max="{_fmt(float(m["max_contraction_velocity_Lopt_per_s"]))}" '
                  f'tau_rise="{_fmt(float(m["activation_time_constant_s"]))}" '
                  f'tau_fall="{_fmt(float(m["deactivation_time_constant_s"]))}"')
-        out.append(f"  <!-- {name}: 2D_gait {m['muscle']} -->")
+        moving_knee = R.knee_model == "gait10dof18musc" and R.crosses_knee(m["muscle"])
+        out.append(f"  <!-- {name}: 2D_gait {m['muscle']}"
+                   + ("; shank points on gait10dof18musc's moving knee centre" if moving_knee else "") + " -->")
         out.append(f"  <pinped:muscle {attrs}>")
         for p in (r for r in R.pts if r["muscle"] == m["muscle"]):
             stem, off, scale = R.link_of(p["body"])
             link = f"{stem}_{side}" if stem != "pelvis" else "pelvis"
             kind = p["point_type"]
+            if moving_knee and p["body"] == "tibia_r":
+                if kind == "moving":
+                    spl = R.moving_splines(m["muscle"])
+                    local = (lambda q, spl=spl, scale=scale: spl(q) * scale)
+                elif kind == "fixed":
+                    xyz0 = _vec(p, "x_m", "y_m", "z_m") * scale
+                    local = (lambda q, xyz0=xyz0: np.tile(xyz0, (len(q), 1)))
+                else:
+                    raise InputError(f"{R.ref}: muscle_path_points.csv: a {kind} point on the tibia "
+                                     f"({p['point_name']}) is not supported with the moving knee")
+                (x, y, z), worst = R.shank_point_polynomials(local)
+                out.append(f'    <pinped:moving link="{link}" coordinate="knee_{side}" x="{_xyz(x)}" '
+                           f'y="{_xyz(y)}" z="{_xyz(z * sz)}"/>  <!-- {p["point_name"]}, moving knee -->')
+                notes.append((name, p["point_name"], worst))
+                continue
             if kind == "moving":
                 coeffs, worst = R.moving_polynomials(m["muscle"])
                 coeffs = [c * scale for c in coeffs] if scale != 1.0 else coeffs
@@ -296,6 +403,12 @@ def _text(R: Reference, fit: BikeFit, via_width: float, fibre_scale=None) -> tup
                    + "; the other parameters at their defaults"
                    + ("; muscle l_opt and l_slack scaled with the musculotendon lengths at the upright pose"
                       if fibre_scale else "") + " -->")
+    knee_note = (f"knee geometry gait10dof18musc: the shank points of the muscles crossing the knee\n"
+                 f"     where its moving knee centre (knee_translation_splines.csv, Yamaguchi & Zajac 1989) puts\n"
+                 f"     them, as degree-{KNEE_DEGREE} polynomials of the knee angle"
+                 if R.knee_model == "gait10dof18musc" else
+                 f"knee geometry 2D_gait (fixed knee centre): moving points as\n"
+                 f"     degree-{MOVING_DEGREE} polynomials of the knee angle")
     parts = [f"""<?xml version="1.0"?>{fitline}
 <!-- GENERATED by tools/make_bicycle_rider.py from tests/data/reference (model {MODEL}); edit the
      generator, or edit this file by hand and keep docs/models.md true.
@@ -306,9 +419,8 @@ def _text(R: Reference, fit: BikeFit, via_width: float, fibre_scale=None) -> tup
      Seat: right hip joint centre at x={_fmt(seat[0])} m, y={_fmt(seat[1])} m from the crank axis
      (seat tube angle {seat_tube:.1f} deg, as models/simple_pedal.urdf); pelvis axes parallel to the ground.
      Crank length {_fmt(crank)} m (pedaling.md 2b); crank inertia is not in the reference data.
-     Muscles: 2D_gait parameters and path points (muscles.csv, muscle_path_points.csv); moving points
-     as degree-{MOVING_DEGREE} polynomials of the knee angle, conditional points as smooth via points
-     (width {via_width} rad); see docs/models.md. -->
+     Muscles: 2D_gait parameters and path points (muscles.csv, muscle_path_points.csv); {knee_note};
+     conditional points as smooth via points (width {via_width} rad); see docs/models.md. -->
 <robot name="bicycle_rider" xmlns:pinped="urn:pinped">
   <pinped:gravity xyz="0 -9.81 0"/>
   <pinped:plane axes="x y"/>
@@ -404,16 +516,18 @@ def _upright_lengths(text) -> dict:
     return {m.name[:-2]: float(lengths[i]) for i, m in enumerate(model.muscles) if m.name.endswith("_r")}
 
 
-def bicycle_rider_urdf(fit: BikeFit | None = None, ref=DATA, via_width: float = VIA_WIDTH) -> tuple[str, list]:
+def bicycle_rider_urdf(fit: BikeFit | None = None, ref=DATA, via_width: float = VIA_WIDTH,
+                       knee: str = KNEE) -> tuple[str, list]:
     """The URDF text of the bicycle-rider with ``fit`` (default: the shipped model) and
-    [(muscle, moving point, max knot residual m)] of the right leg."""
+    [(muscle, moving point, max fit residual m)] of the right leg; ``knee``: the knee geometry of the
+    muscle paths (:data:`KNEES`; "2D_gait" gives ``models/bicycle_rider_2dgait_knee.urdf``)."""
     fit = fit or BikeFit()
     scales = (fit.thigh_scale, fit.shank_scale, fit.foot_scale)
-    R = Reference(ref, scales)
+    R = Reference(ref, scales, knee)
     fibre = None
     if any(s != 1.0 for s in scales):
         plain = dataclasses.replace(fit, thigh_scale=1.0, shank_scale=1.0, foot_scale=1.0)
-        before = _upright_lengths(_text(Reference(ref), plain, via_width)[0])
+        before = _upright_lengths(_text(Reference(ref, knee=knee), plain, via_width)[0])
         after = _upright_lengths(_text(R, fit, via_width)[0])
         fibre = {g: after[g] / before[g] for g in before}
     return _text(R, fit, via_width, fibre)

@@ -8,9 +8,10 @@
      Seat: right hip joint centre at x=-0.2038 m, y=0.6664 m from the crank axis
      (seat tube angle 73.0 deg, as models/simple_pedal.urdf); pelvis axes parallel to the ground.
      Crank length 0.17 m (pedaling.md 2b); crank inertia is not in the reference data.
-     Muscles: 2D_gait parameters and path points (muscles.csv, muscle_path_points.csv); moving points
-     as degree-5 polynomials of the knee angle, conditional points as smooth via points
-     (width 0.1 rad); see docs/models.md. -->
+     Muscles: 2D_gait parameters and path points (muscles.csv, muscle_path_points.csv); knee geometry gait10dof18musc: the shank points of the muscles crossing the knee
+     where its moving knee centre (knee_translation_splines.csv, Yamaguchi & Zajac 1989) puts
+     them, as degree-9 polynomials of the knee angle;
+     conditional points as smooth via points (width 0.1 rad); see docs/models.md. -->
 <robot name="bicycle_rider" xmlns:pinped="urn:pinped">
   <pinped:gravity xyz="0 -9.81 0"/>
   <pinped:plane axes="x y"/>
@@ -105,18 +106,18 @@
     <pinped:point link="thigh_r" xyz="0.00160439 -0.0508392 0.00381043"/>  <!-- psoas_r-P4 -->
     <pinped:point link="thigh_r" xyz="-0.0188516 -0.0598639 0.0104285"/>  <!-- psoas_r-P5 -->
   </pinped:muscle>
-  <!-- RF_r: 2D_gait rect_fem_r -->
+  <!-- RF_r: 2D_gait rect_fem_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="RF_r" f_max="1169" l_opt="0.1141543967" l_slack="0.3104198507" pennation="0.08726646" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.0284893 -0.0300345 0.0954444"/>  <!-- rect_fem_r-P1 -->
     <pinped:via link="thigh_r" xyz="0.0334917 -0.404106 0.00190522" coordinate="knee_r" range="-inf -1.45997" width="0.1"/>  <!-- rect_fem_r-P2 -->
-    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="0.001353425013"/>  <!-- rect_fem_r-P3 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="0.0596139684 0.04995747386 0.07851676376 -0.04514834221 -0.3444847596 -0.5380098896 -0.4288071118 -0.1908532531 -0.04512123947 -0.004424243046" y="0.02028705913 -0.01121604228 -0.04181616814 -0.12961429 -0.246126098 -0.2995446943 -0.223956014 -0.09859779201 -0.02343797745 -0.002322677053" z="0.001353425013"/>  <!-- rect_fem_r-P3, moving knee -->
   </pinped:muscle>
-  <!-- VAS_r: 2D_gait vasti_r -->
+  <!-- VAS_r: 2D_gait vasti_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="VAS_r" f_max="5000" l_opt="0.1077087637" l_slack="0.1167683793" pennation="0.05235988" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_r" xyz="0.0290796 -0.192928 0.0310851"/>  <!-- vas_int_r-P1 -->
     <pinped:point link="thigh_r" xyz="0.033592 -0.208972 0.0285782"/>  <!-- vas_int_r-P2 -->
     <pinped:via link="thigh_r" xyz="0.0343942 -0.404106 0.0055151" coordinate="knee_r" range="-inf -1.42" width="0.1"/>  <!-- vas_int_r-P3 -->
-    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="0.001740117874"/>  <!-- vas_int_r-P4 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="0.05352255301 0.05509079632 0.09144338672 -0.02752077581 -0.3330368473 -0.5381459622 -0.4342472125 -0.1945154662 -0.04617080153 -0.004539825722" y="0.02444604933 -0.003681874361 -0.03263662513 -0.1372939987 -0.2848450561 -0.3528874081 -0.2625818448 -0.1144197731 -0.02690716952 -0.002639782193" z="0.001740117874"/>  <!-- vas_int_r-P4, moving knee -->
   </pinped:muscle>
   <!-- GMAX_r: 2D_gait glut_max_r -->
   <pinped:muscle name="GMAX_r" f_max="1944" l_opt="0.1547783939" l_slack="0.07230883538" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">
@@ -125,17 +126,17 @@
     <pinped:point link="thigh_r" xyz="-0.0451235 -0.0585603 0.0252692"/>  <!-- glut_max_r-P3 -->
     <pinped:point link="thigh_r" xyz="-0.0156428 -0.101879 0.042015"/>  <!-- glut_max_r-P4 -->
   </pinped:muscle>
-  <!-- HAMS_r: 2D_gait hamstrings_r -->
+  <!-- HAMS_r: 2D_gait hamstrings_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="HAMS_r" f_max="2700" l_opt="0.1090592877" l_slack="0.3261773192" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.121645 -0.0990559 0.0684676"/>  <!-- bifemlh_r-P1 -->
-    <pinped:point link="shank_r" xyz="-0.0290986 -0.0348024 0.0284509"/>  <!-- bifemlh_r-P2 -->
-    <pinped:point link="shank_r" xyz="-0.0226215 -0.054427 0.0331589"/>  <!-- bifemlh_r-P3 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="-0.02912885982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.03482263382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="0.0284509"/>  <!-- bifemlh_r-P2, moving knee -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="-0.02265175982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.05444723382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="0.0331589"/>  <!-- bifemlh_r-P3, moving knee -->
   </pinped:muscle>
-  <!-- BFsh_r: 2D_gait bifemsh_r -->
+  <!-- BFsh_r: 2D_gait bifemsh_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="BFsh_r" f_max="804" l_opt="0.1718723046" l_slack="0.0884198561" pennation="0.40142573" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_r" xyz="0.00501373 -0.211679 0.0234642"/>  <!-- bifemsh_r-P1 -->
-    <pinped:point link="shank_r" xyz="-0.0290986 -0.0348024 0.0284509"/>  <!-- bifemsh_r-P2 -->
-    <pinped:point link="shank_r" xyz="-0.0226215 -0.054427 0.0331589"/>  <!-- bifemsh_r-P3 -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="-0.02912885982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.03482263382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="0.0284509"/>  <!-- bifemsh_r-P2, moving knee -->
+    <pinped:moving link="shank_r" coordinate="knee_r" x="-0.02265175982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.05444723382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="0.0331589"/>  <!-- bifemsh_r-P3, moving knee -->
   </pinped:muscle>
   <!-- GAS_r: 2D_gait gastroc_r -->
   <pinped:muscle name="GAS_r" f_max="2500" l_opt="0.08692607931" l_slack="0.3477043172" pennation="0.29670597" v_max="10" tau_rise="0.015" tau_fall="0.06">
@@ -162,18 +163,18 @@
     <pinped:point link="thigh_l" xyz="0.00160439 -0.0508392 -0.00381043"/>  <!-- psoas_r-P4 -->
     <pinped:point link="thigh_l" xyz="-0.0188516 -0.0598639 -0.0104285"/>  <!-- psoas_r-P5 -->
   </pinped:muscle>
-  <!-- RF_l: 2D_gait rect_fem_r -->
+  <!-- RF_l: 2D_gait rect_fem_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="RF_l" f_max="1169" l_opt="0.1141543967" l_slack="0.3104198507" pennation="0.08726646" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.0284893 -0.0300345 -0.0954444"/>  <!-- rect_fem_r-P1 -->
     <pinped:via link="thigh_l" xyz="0.0334917 -0.404106 -0.00190522" coordinate="knee_l" range="-inf -1.45997" width="0.1"/>  <!-- rect_fem_r-P2 -->
-    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05958620207 0.05294462163 0.06318042384 0.04857680355 0.01748302923 0.002503812047" y="0.02023033942 -0.01726167704 -0.04224593348 -0.04937483217 -0.0253153213 -0.004595326084" z="-0.001353425013"/>  <!-- rect_fem_r-P3 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="0.0596139684 0.04995747386 0.07851676376 -0.04514834221 -0.3444847596 -0.5380098896 -0.4288071118 -0.1908532531 -0.04512123947 -0.004424243046" y="0.02028705913 -0.01121604228 -0.04181616814 -0.12961429 -0.246126098 -0.2995446943 -0.223956014 -0.09859779201 -0.02343797745 -0.002322677053" z="-0.001353425013"/>  <!-- rect_fem_r-P3, moving knee -->
   </pinped:muscle>
-  <!-- VAS_l: 2D_gait vasti_r -->
+  <!-- VAS_l: 2D_gait vasti_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="VAS_l" f_max="5000" l_opt="0.1077087637" l_slack="0.1167683793" pennation="0.05235988" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_l" xyz="0.0290796 -0.192928 -0.0310851"/>  <!-- vas_int_r-P1 -->
     <pinped:point link="thigh_l" xyz="0.033592 -0.208972 -0.0285782"/>  <!-- vas_int_r-P2 -->
     <pinped:via link="thigh_l" xyz="0.0343942 -0.404106 -0.0055151" coordinate="knee_l" range="-inf -1.42" width="0.1"/>  <!-- vas_int_r-P3 -->
-    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05351613262 0.05820833808 0.07453556219 0.06000197569 0.02278935331 0.003420667268" y="0.02438459765 -0.01024362537 -0.03247537417 -0.04273317389 -0.02314324162 -0.004323085619" z="-0.001740117874"/>  <!-- vas_int_r-P4 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="0.05352255301 0.05509079632 0.09144338672 -0.02752077581 -0.3330368473 -0.5381459622 -0.4342472125 -0.1945154662 -0.04617080153 -0.004539825722" y="0.02444604933 -0.003681874361 -0.03263662513 -0.1372939987 -0.2848450561 -0.3528874081 -0.2625818448 -0.1144197731 -0.02690716952 -0.002639782193" z="-0.001740117874"/>  <!-- vas_int_r-P4, moving knee -->
   </pinped:muscle>
   <!-- GMAX_l: 2D_gait glut_max_r -->
   <pinped:muscle name="GMAX_l" f_max="1944" l_opt="0.1547783939" l_slack="0.07230883538" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">
@@ -182,17 +183,17 @@
     <pinped:point link="thigh_l" xyz="-0.0451235 -0.0585603 -0.0252692"/>  <!-- glut_max_r-P3 -->
     <pinped:point link="thigh_l" xyz="-0.0156428 -0.101879 -0.042015"/>  <!-- glut_max_r-P4 -->
   </pinped:muscle>
-  <!-- HAMS_l: 2D_gait hamstrings_r -->
+  <!-- HAMS_l: 2D_gait hamstrings_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="HAMS_l" f_max="2700" l_opt="0.1090592877" l_slack="0.3261773192" pennation="0" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="pelvis" xyz="-0.121645 -0.0990559 -0.0684676"/>  <!-- bifemlh_r-P1 -->
-    <pinped:point link="shank_l" xyz="-0.0290986 -0.0348024 -0.0284509"/>  <!-- bifemlh_r-P2 -->
-    <pinped:point link="shank_l" xyz="-0.0226215 -0.054427 -0.0331589"/>  <!-- bifemlh_r-P3 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="-0.02912885982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.03482263382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="-0.0284509"/>  <!-- bifemlh_r-P2, moving knee -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="-0.02265175982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.05444723382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="-0.0331589"/>  <!-- bifemlh_r-P3, moving knee -->
   </pinped:muscle>
-  <!-- BFsh_l: 2D_gait bifemsh_r -->
+  <!-- BFsh_l: 2D_gait bifemsh_r; shank points on gait10dof18musc's moving knee centre -->
   <pinped:muscle name="BFsh_l" f_max="804" l_opt="0.1718723046" l_slack="0.0884198561" pennation="0.40142573" v_max="10" tau_rise="0.015" tau_fall="0.06">
     <pinped:point link="thigh_l" xyz="0.00501373 -0.211679 -0.0234642"/>  <!-- bifemsh_r-P1 -->
-    <pinped:point link="shank_l" xyz="-0.0290986 -0.0348024 -0.0284509"/>  <!-- bifemsh_r-P2 -->
-    <pinped:point link="shank_l" xyz="-0.0226215 -0.054427 -0.0331589"/>  <!-- bifemsh_r-P3 -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="-0.02912885982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.03482263382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="-0.0284509"/>  <!-- bifemsh_r-P2, moving knee -->
+    <pinped:moving link="shank_l" coordinate="knee_l" x="-0.02265175982 -0.005826567303 0.0213877207 -0.002392921873 -0.1189064048 -0.2415337121 -0.2293984613 -0.1167419888 -0.03074333606 -0.003296452278" y="-0.05444723382 0.004346165716 0.006597253824 -0.027754163 -0.1086869137 -0.1790091993 -0.1574321234 -0.07715195931 -0.01991158944 -0.002112874375" z="-0.0331589"/>  <!-- bifemsh_r-P3, moving knee -->
   </pinped:muscle>
   <!-- GAS_l: 2D_gait gastroc_r -->
   <pinped:muscle name="GAS_l" f_max="2500" l_opt="0.08692607931" l_slack="0.3477043172" pennation="0.29670597" v_max="10" tau_rise="0.015" tau_fall="0.06">

@@ -46,6 +46,8 @@ REFERENCES = {"synthetic": REFERENCE_CSV, "measured": DATA / "pedal_angle_park20
 #: ``effort_weighting=`` choices: plain sum of squares (eq. 30) or weights proportional to each
 #: muscle's maximum isometric force or volume (f_max l_opt), scaled to mean 1
 EFFORT_WEIGHTINGS = ("none", "force", "volume")
+#: ``knee=`` knee geometry of the muscle paths -> shipped model file (docs/models.md, "Knee")
+KNEE_MODELS = {"gait10dof18musc": "bicycle_rider.urdf", "2D_gait": "bicycle_rider_2dgait_knee.urdf"}
 #: crank moment of inertia of models/bicycle_rider.urdf about the crank axis (kg m^2)
 CRANK_INERTIA = 0.01
 CADENCE_RPM = 60.0
@@ -136,7 +138,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
           w_speed=W_SPEED, w_pedal=W_PEDAL, w_effort=W_EFFORT, reference_csv=None, periodic=False,
           quadrature=None, load="constant", harmonics=HARMONICS, model=None, reference="measured",
           exact_cadence=False, steady=True, symmetric=False, effort_weighting="none",
-          crank_inertia=None) -> Problem:
+          crank_inertia=None, knee="gait10dof18musc") -> Problem:
     """The pedaling problem. ``nodes`` overrides ``dt`` (nodes = cycles x cycle / dt + 1 by default);
     ``periodic=True`` solves one cycle with q, v (crank: + 2 pi) and activations periodic.
 
@@ -151,7 +153,9 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
     ``steady``); ``symmetric`` links the left activations to the right
     ones half a revolution earlier (:func:`symmetry_links`); ``effort_weighting`` "none", "force" or
     "volume" (:func:`effort_weights`); ``crank_inertia`` the crank's moment of inertia about its
-    axis (kg m^2; None keeps the model's 0.01)."""
+    axis (kg m^2; None keeps the model's 0.01); ``knee`` the knee geometry of the muscle paths,
+    "gait10dof18musc" (``models/bicycle_rider.urdf``) or "2D_gait" (the fixed knee centre,
+    ``models/bicycle_rider_2dgait_knee.urdf``); it picks the shipped model when ``model`` is None."""
     if load not in ("constant", "ergometer"):
         raise ProblemError(f"load '{load}': expected 'constant' or 'ergometer'")
     for what, v in (("cadence_rpm", cadence_rpm), ("work_per_cycle", work_per_cycle), ("dt", dt),
@@ -162,6 +166,8 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
         raise ProblemError(f"reference '{reference}': expected one of {', '.join(REFERENCES)}")
     if effort_weighting not in EFFORT_WEIGHTINGS:
         raise ProblemError(f"effort_weighting '{effort_weighting}': expected one of {', '.join(EFFORT_WEIGHTINGS)}")
+    if knee not in KNEE_MODELS:
+        raise ProblemError(f"knee '{knee}': expected one of {', '.join(KNEE_MODELS)}")
     if crank_inertia is not None and not (np.isfinite(crank_inertia) and crank_inertia > 0):
         raise ProblemError(f"crank_inertia {crank_inertia} kg m^2: need a positive number")
     if not (cadence_rpm > 0 and work_per_cycle >= 0 and dt > 0):
@@ -169,7 +175,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
     cycles = 1 if periodic else int(cycles)
     if cycles < 1:
         raise ProblemError(f"cycles = {cycles}: need at least one crank cycle")
-    m = model if model is not None else load_model(model_path("bicycle_rider.urdf"))
+    m = model if model is not None else load_model(model_path(KNEE_MODELS[knee]))
     if crank_inertia is not None:
         m = with_crank_inertia(m, crank_inertia)
     omega = cadence_rpm * 2 * np.pi / 60.0
@@ -223,7 +229,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
                    w_speed=w_speed, w_pedal=w_pedal, w_effort=w_effort, reference_csv=str(ref_csv),
                    periodic=periodic, quadrature=p.quadrature, load=load, harmonics=harmonics,
                    reference=reference, exact_cadence=exact_cadence, steady=steady, symmetric=symmetric,
-                   effort_weighting=effort_weighting, crank_inertia=crank_inertia)
+                   effort_weighting=effort_weighting, crank_inertia=crank_inertia, knee=knee)
     p.pedaling = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv), options)
     return p
 
