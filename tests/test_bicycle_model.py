@@ -22,6 +22,9 @@ from pinped.transcription import Transcription
 
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "models" / "bicycle_rider.urdf"
+MODEL_2D_GAIT_KNEE = ROOT / "models" / "bicycle_rider_2dgait_knee.urdf"
+#: the muscles whose shank points follow gait10dof18musc's moving knee centre in the shipped model
+MOVING_KNEE = ("RF", "VAS", "HAMS", "BFsh")
 REFERENCE = ROOT / "tests" / "data" / "reference"  # vendored, see its README.md
 GROUPS = ("PSOAS", "RF", "VAS", "GMAX", "HAMS", "BFsh", "GAS", "SOL", "TA")
 
@@ -69,6 +72,8 @@ def test_structure(model):
 def test_generator_reproduces_the_file(gen):
     text, _ = gen.urdf(gen.Reference(REFERENCE))
     assert text == MODEL.read_text()
+    text, _ = gen.urdf(gen.Reference(REFERENCE, knee="2D_gait"))
+    assert text == MODEL_2D_GAIT_KNEE.read_text()
 
 
 def test_inertias_from_2d_gait(model):
@@ -117,20 +122,64 @@ def test_closures_over_a_crank_revolution(model):
 
 
 # ---- muscle paths -----------------------------------------------------------------------------------
-def test_paths_against_opensim(gen, model):
-    """Per muscle RMS length error <= 3 mm and RMS moment-arm error (each of hip, knee, ankle)
-    <= 5 mm on OpenSim's pose grid; paths without moving/via points are OpenSim's exactly."""
-    err = gen.opensim_comparison(model, REFERENCE)
-    assert sorted(err) == sorted(f"{g}_r" for g in GROUPS)
+def test_simm_spline_gives_opensims_knee_translation():
+    """The SimmSpline evaluation of gait10dof18musc's knee translation against the tibia origins
+    OpenSim computed at knee -120 .. 10 deg (10-deg steps, between the knots)."""
+    from pinped.model.bicycle import Reference
+
+    R = Reference(REFERENCE)
+    tx, ty = R._translation
+    with open(REFERENCE / "knee_kinematics_check.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["model"] == "gait10dof18musc"]
+    assert len(rows) == 14
+    q = np.radians([float(r["knee_angle_r_deg"]) for r in rows])
+    np.testing.assert_allclose(tx(q), [float(r["tibia_origin_in_femur_x_m"]) for r in rows], atol=1e-8)
+    np.testing.assert_allclose(ty(q), [float(r["tibia_origin_in_femur_y_m"]) for r in rows], atol=1e-8)
+    assert np.max(np.abs(R.knee_shift(q))) > 0.02  # the centre moves by more than 2 cm over the range
+    np.testing.assert_allclose(R.knee_shift(0.0), 0.0, atol=1e-15)  # 2D_gait's fixed centre at q = 0
+
+
+def _check_paths(err, model, limit_l=3e-3, limit_r=5e-3):
     for name, e in err.items():
         assert e["length"].shape == (80,)
         rms_l = np.sqrt(np.mean(e["length"] ** 2))
         rms_r = np.sqrt(np.mean(e["arms"] ** 2, axis=0))
         assert rms_l <= 3e-3, f"{name}: RMS length error {1e3 * rms_l:.2f} mm"
         assert np.all(rms_r <= 5e-3), f"{name}: RMS moment-arm errors {1e3 * rms_r} mm"
+        assert rms_l <= limit_l and np.all(rms_r <= limit_r), name
         m = next(mm for mm in model.muscles if mm.name == name)
         if all(isinstance(p, FixedPoint) for p in m.points):
             assert np.max(np.abs(e["length"])) < 1e-7 and np.max(np.abs(e["arms"])) < 1e-7, name
+
+
+def test_paths_against_opensim(gen, model):
+    """Shipped model: RF, VAS, HAMS and BFsh against OpenSim's gait10dof18musc (the moving knee
+    centre), RMS length error <= 3 mm and RMS moment arm (each of hip, knee, ankle) <= 2.5 mm; the
+    other muscles against 2D_gait's (<= 3 mm / 5 mm; paths without moving or via points exact)."""
+    g10 = gen.opensim_comparison(model, REFERENCE, opensim_model="gait10dof18musc")
+    g2d = gen.opensim_comparison(model, REFERENCE)
+    assert sorted(g2d) == sorted(g10) == sorted(f"{g}_r" for g in GROUPS)
+    _check_paths({k: v for k, v in g10.items() if k[:-2] in MOVING_KNEE}, model, limit_r=2.5e-3)
+    _check_paths({k: v for k, v in g2d.items() if k[:-2] not in MOVING_KNEE}, model)
+    # the knee moment arms at deep flexion (knee -120 deg, 16 poses), where 2D_gait's are 5-6 mm
+    with open(REFERENCE / "mtu_length_moment_arm_check.csv", newline="") as f:
+        knee = np.array([float(r["knee_angle_r_deg"]) for r in csv.DictReader(f)
+                         if r["model"] == "2D_gait" and r["muscle"] == "vasti_r"])
+    deep = knee == -120
+    assert deep.sum() == 16
+    for name in ("RF_r", "VAS_r"):
+        assert np.max(np.abs(g10[name]["arms"][deep, 1])) < 1e-3, name
+    # and far from 2D_gait's there (5-6 mm moment arms): the fix changes what it should
+    assert np.max(np.abs(g2d["VAS_r"]["arms"][:, 1])) > 0.01
+
+
+def test_2d_gait_knee_paths_against_opensim(gen):
+    """models/bicycle_rider_2dgait_knee.urdf (the fixed-knee paths): every muscle against OpenSim's
+    2D_gait, RMS length error <= 3 mm and RMS moment-arm error <= 5 mm."""
+    old = load_model(MODEL_2D_GAIT_KNEE)
+    err = gen.opensim_comparison(old, REFERENCE)
+    assert sorted(err) == sorted(f"{g}_r" for g in GROUPS)
+    _check_paths(err, old)
 
 
 def test_left_leg_mirrors_right(model):
