@@ -47,30 +47,77 @@ def test_measured_reference_is_the_source_in_the_models_conventions():
     (dict(reference="emg"), "reference 'emg'"),
     (dict(effort_weighting="mass"), "effort_weighting 'mass'"),
     (dict(crank_inertia=-1.0), "crank_inertia -1.0"),
+    (dict(knee="moving"), "knee 'moving'"),
 ])
 def test_bad_options(opts, message):
     with pytest.raises(ProblemError, match=message):
         pedaling.build(nodes=5, cycles=1, **opts)
 
 
-def test_default_conditions_are_unchanged_and_the_task_options_add_theirs():
-    """Default: crank angle and speed fixed at t = 0, activations periodic, nothing else;
-    exact_cadence adds q_crank(T) = 2 pi cycles; steady makes q and v of the independent
-    coordinates periodic with the crank cycles turns on."""
-    base = pedaling.build(nodes=9, cycles=2)
-    acts = {f"a:{m}": 0.0 for m in base.muscle_names}
-    assert base.final_values == {} and base.periodic_offsets == acts
-    assert base.initial_values == {"q:crank": 0.0, "v:crank": pytest.approx(2 * np.pi, rel=1e-15)}
-    assert links.links(base) == []
-    ex = pedaling.build(nodes=9, cycles=2, exact_cadence=True)
-    assert ex.final_values == {"q:crank": 4 * np.pi} and ex.periodic_offsets == acts
-    st = pedaling.build(nodes=9, cycles=2, steady=True)
+def test_default_is_steady_with_the_measured_reference_and_the_old_problem_stays_reachable():
+    """Default: crank angle and speed fixed at t = 0, the activations and q, v of the independent
+    coordinates periodic over the window with the crank ``cycles`` turns on (steady), the measured
+    pedal angle and the gait10dof18musc knee; steady=False: activations periodic only, final state
+    free; exact_cadence then adds q_crank(T) = 2 pi cycles; reference="synthetic", knee="2D_gait":
+    the profile and the model of the problem before these defaults."""
+    st = pedaling.build(nodes=9, cycles=2)
+    acts = {f"a:{m}": 0.0 for m in st.muscle_names}
     ind = [st.model.coordinate_names[i] for i in st.model.independent]
     assert st.final_values == {}
     assert st.periodic_offsets == {**acts, **{f"{k}:{c}": (4 * np.pi if (k, c) == ("q", "crank") else 0.0)
                                               for k in ("q", "v") for c in ind}}
+    assert st.initial_values == {"q:crank": 0.0, "v:crank": pytest.approx(2 * np.pi, rel=1e-15)}
+    assert links.links(st) == []
+    opts = st.pedaling.options
+    assert (opts["reference"], opts["steady"], opts["knee"]) == ("measured", True, "gait10dof18musc")
+    assert opts["reference_csv"] == str(pedaling.REFERENCES["measured"])
+    assert st.model.path.name == "bicycle_rider.urdf"
+    base = pedaling.build(nodes=9, cycles=2, steady=False)
+    assert base.final_values == {} and base.periodic_offsets == acts
+    ex = pedaling.build(nodes=9, cycles=2, steady=False, exact_cadence=True)
+    assert ex.final_values == {"q:crank": 4 * np.pi} and ex.periodic_offsets == acts
     n0, n1 = Transcription(base), Transcription(st)
     assert n1.m - n0.m == 2 * len(ind)
+    old = pedaling.build(nodes=9, cycles=2, steady=False, reference="synthetic", knee="2D_gait")
+    assert old.pedaling.options["reference_csv"] == str(pedaling.REFERENCE_CSV)
+    assert old.model.path.name == "bicycle_rider_2dgait_knee.urdf"
+    assert not np.allclose(old.pedaling.reference, st.pedaling.reference)
+
+
+def test_continuation_stages_use_the_final_problems_options():
+    """The one-cycle stages of the continuation are built with the reference, knee, steady state and
+    the other options of the problem they lead to (periodic, one cycle, their own node count)."""
+    from pinped.problems import pedaling_continuation as pc
+
+    calls = []
+    real = pedaling.build
+
+    class Stop(Exception):
+        pass
+
+    def spy(**kw):
+        calls.append(kw)
+        raise Stop
+
+    for opts in (dict(), dict(reference="synthetic", steady=False, knee="2D_gait", effort_weighting="force")):
+        p = real(cycles=2, dt=0.04, **opts)
+        calls.clear()
+        pedaling.build = spy
+        try:
+            with pytest.raises(Stop):
+                pc.continuation(p)
+        finally:
+            pedaling.build = real
+        (kw,) = calls
+        assert kw["periodic"] is True and kw["cycles"] == 1 and kw["nodes"] == 26
+        for k, v in p.pedaling.options.items():
+            if k not in ("periodic", "cycles", "nodes"):
+                assert kw[k] == v, k
+
+
+def test_knee_option_is_refused_with_a_given_model():
+    with pytest.raises(ProblemError, match="knee '2D_gait' picks the shipped bicycle_rider_2dgait_knee.urdf"):
+        pedaling.build(nodes=5, cycles=1, knee="2D_gait", model=pedaling.build(nodes=5, cycles=1).model)
 
 
 @pytest.mark.parametrize("nodes, cycles, periodic", [(9, 1, True), (10, 1, True), (17, 2, False)])

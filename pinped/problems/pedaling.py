@@ -168,6 +168,9 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
         raise ProblemError(f"effort_weighting '{effort_weighting}': expected one of {', '.join(EFFORT_WEIGHTINGS)}")
     if knee not in KNEE_MODELS:
         raise ProblemError(f"knee '{knee}': expected one of {', '.join(KNEE_MODELS)}")
+    if model is not None and knee != "gait10dof18musc" and getattr(model.path, "name", None) != KNEE_MODELS[knee]:
+        raise ProblemError(f"knee '{knee}' picks the shipped {KNEE_MODELS[knee]}; the model given is another "
+                           "one (generate it with the knee geometry wanted instead)")
     if crank_inertia is not None and not (np.isfinite(crank_inertia) and crank_inertia > 0):
         raise ProblemError(f"crank_inertia {crank_inertia} kg m^2: need a positive number")
     if not (cadence_rpm > 0 and work_per_cycle >= 0 and dt > 0):
