@@ -257,3 +257,29 @@ def test_published_emg_is_the_default_overlay():
         bursts = emg.bursts.get(ax.get_title(), [])
         assert len(ax.patches) == sum(1 if off >= on else 2 for on, off in bursts)
     assert literature_emg_for(kinematic_solution(muscles=["foo_r"])) is None
+
+
+def test_emg_burst_agreement_share_and_peak(tmp_path):
+    """The share of an activation inside the published bursts and its peak angle: a pattern that
+    lives only inside a wrapped burst counts 1, one outside 0, half and half 0.5; pinped plot
+    writes the table for the shipped bursts."""
+    from pinped.viz.emg import burst_agreement
+    from pinped.viz.results import emg_agreement, literature_emg_for, plot_results
+
+    ang = np.arange(0.0, 360.0, 2.0)
+    box = ((ang >= 300) | (ang <= 40)).astype(float) * (1 + 0.5 * np.cos(np.radians(ang - 350)))
+    share, peak = burst_agreement(ang, box, [(290.0, 50.0)])
+    assert share == pytest.approx(1.0) and peak == pytest.approx(350.0)
+    assert burst_agreement(ang, box, [(60.0, 250.0)])[0] == pytest.approx(0.0)
+    flat = np.ones_like(ang)
+    assert burst_agreement(ang, flat, [(0.0, 179.5)])[0] == pytest.approx(0.5)
+    sol = muscle_solution()
+    d = sol.save(tmp_path / "m")
+    written, _ = plot_results(d, tmp_path / "figs")
+    assert str(tmp_path / "figs" / "emg_agreement.csv") in written
+    lines = (tmp_path / "figs" / "emg_agreement.csv").read_text().splitlines()
+    assert lines[1] == "muscle,group,peak_deg,peak_activation,share_inside_bursts,bursts_deg"
+    rows = emg_agreement(sol, literature_emg_for(sol))
+    assert [r[0] for r in rows] == [ln.split(",")[0] for ln in lines[2:]]
+    for r, ln in zip(rows, lines[2:]):
+        assert float(ln.split(",")[4]) == pytest.approx(r[4], abs=5e-4) and 0 <= r[4] <= 1

@@ -130,3 +130,19 @@ def read_emg(path) -> Emg:
     if not emg.labels():
         raise InputError(f"{p}: the EMG file has a header but no data rows")
     return emg
+
+
+def burst_agreement(angle_deg, activation, bursts, step=1.0):
+    """How an activation pattern sits in published EMG bursts: (share, peak_deg), the share of the
+    activation's integral over one revolution that falls inside the union of ``bursts``
+    [(onset, offset) deg, offset < onset wrapping through 0], and the crank angle (deg, [0, 360)) of
+    its peak. ``angle_deg`` (k,) crank angles of one revolution (the last node, a repeat of the first
+    one revolution on, left out by the caller), ``activation`` (k,); evaluated on a ``step``-deg grid
+    by periodic linear interpolation."""
+    grid = np.arange(0.0, 360.0, step)
+    a = np.interp(grid, np.mod(np.asarray(angle_deg, float), 360.0), np.asarray(activation, float), period=360.0)
+    inside = np.zeros(grid.shape, bool)
+    for on, off in bursts:
+        inside |= ((grid >= on) & (grid <= off)) if on <= off else ((grid >= on) | (grid <= off))
+    total = float(a.sum())
+    return (float(a[inside].sum()) / total if total > 0 else float("nan")), float(grid[int(np.argmax(a))])

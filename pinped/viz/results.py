@@ -102,6 +102,37 @@ def literature_emg_for(solution, side="r"):
     return emg if emg.labels() else None
 
 
+def emg_agreement(solution, emg, side="r") -> list:
+    """Per muscle of leg ``side`` with EMG bursts: (muscle, group, peak crank angle deg, peak
+    activation, share of the activation inside the bursts) over the last revolution of the
+    solution (:func:`pinped.viz.emg.burst_agreement`)."""
+    from .emg import burst_agreement
+
+    angle = figures.crank_angle_deg(solution, side)
+    k = np.flatnonzero(angle > angle[-1] - 360.0 + 1e-9)  # the last revolution, its first node once
+    rows = []
+    for name, title in leg_muscles(solution.muscle_names, side):
+        if title not in emg.bursts:
+            continue
+        a = solution.activation[k, solution.muscle_names.index(name)]
+        share, peak = burst_agreement(angle[k], a, emg.bursts[title])
+        rows.append((name, title, peak, float(a.max()), share))
+    return rows
+
+
+def write_emg_agreement(solution, emg, side, path) -> str:
+    """``path`` (CSV, written atomically): :func:`emg_agreement` with the bursts compared."""
+    from ..io.atomic import write_text
+
+    lines = [f"# pinped plot: activation of the last revolution against the EMG bursts of {Path(emg.path).name}",
+             "muscle,group,peak_deg,peak_activation,share_inside_bursts,bursts_deg"]
+    for name, title, peak, amax, share in emg_agreement(solution, emg, side):
+        spans = " ".join(f"{on:g}-{off:g}" for on, off in emg.bursts[title])
+        lines.append(f"{name},{title},{peak:.0f},{amax:.3f},{share:.3f},{spans}")
+    write_text(path, "\n".join(lines) + "\n")
+    return str(path)
+
+
 def plot_results(result_dir, out_dir=None, emg=None, side="r", literature_emg=True) -> tuple:
     """Write the figures of a result folder into ``out_dir`` (default: the folder itself) as PNG and
     PDF. ``emg`` an EMG CSV to overlay on the activations; without one, the shipped table of
@@ -117,6 +148,8 @@ def plot_results(result_dir, out_dir=None, emg=None, side="r", literature_emg=Tr
     written, notes = [], []
     if sol.muscle_names:
         written += figures.save_figure(figures.activations_figure(sol, emg_data, side), out / "activations")
+        if emg_data is not None and emg_data.bursts and "crank" in sol.coordinate_names:
+            written.append(write_emg_agreement(sol, emg_data, side, out / "emg_agreement.csv"))
     else:
         notes.append("activations: the solution has no muscles")
     problem = rebuild_problem(sol)
