@@ -131,6 +131,28 @@ def smoothing_effect(ref: Path = DATA, sharp_width: float = 1e-4, knee: str = KN
     return "\n".join(lines)
 
 
+def knee_moment_arms(hips=(30.0, 60.0), knees=(-90.0, -100.0, -110.0, -120.0, -121.2)) -> str:
+    """Markdown table of the knee moment arms (mm; > 0 extends the knee) of RF, VAS, HAMS and BFsh
+    of the right leg in both shipped model files, ankle 0, other coordinates at the reference pose."""
+    from pinped.model import load_model
+    from pinped.muscles.path import path_function
+
+    mus = ("RF_r", "VAS_r", "HAMS_r", "BFsh_r")
+    lines = ["| model | hip (deg) | knee (deg) | " + " | ".join(m[:-2] for m in mus) + " |",
+             "|---|---|---|" + "---|" * len(mus)]
+    for path in (OUT, OUT_2D_GAIT_KNEE):
+        m = load_model(path)
+        fun, names, k = path_function(m), [x.name for x in m.muscles], m.coordinate_index("knee_r")
+        for hip in hips:
+            for knee in knees:
+                q = np.array(m.reference_pose, float)
+                q[[m.coordinate_index("hip_r"), k, m.coordinate_index("ankle_r")]] = np.radians([hip, knee, 0.0])
+                R = np.asarray(fun(q)[1])
+                lines.append(f"| {path.name} | {hip:g} | {knee:g} | "
+                             + " | ".join(f"{1e3 * R[names.index(x), k]:.1f}" for x in mus) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference", type=Path, default=DATA,
@@ -144,7 +166,12 @@ def main(argv=None):
                          "(needs tests/data/reference/mtu_length_moment_arm_check.csv)")
     ap.add_argument("--smoothing", action="store_true",
                     help="also print the effect of the smooth via points (smooth minus sharp switch)")
+    ap.add_argument("--knee-moment-arms", action="store_true",
+                    help="only print the knee moment arms of RF, VAS, HAMS, BFsh in both shipped model files")
     args = ap.parse_args(argv)
+    if args.knee_moment_arms:
+        print(knee_moment_arms())
+        return
     R = Reference(args.reference, knee=args.knee)
     text, notes = urdf(R)
     args.out = args.out or (OUT if args.knee == "gait10dof18musc" else OUT_2D_GAIT_KNEE)
