@@ -210,6 +210,8 @@ def rebuild_problem(summary: dict, where):
         opts = {"nodes": summary["nodes"]}
     if not isinstance(opts, dict) or not all(isinstance(k, str) for k in opts):
         raise InputError(f"{where}/summary.json: build_options is not a table of options")
+    if entry.saved_options:  # options older versions did not record
+        opts = entry.saved_options(opts)
     try:
         return entry.build(**opts)
     except (TypeError, ValueError) as e:

@@ -249,3 +249,20 @@ def test_pedaling_flags_are_refused_for_other_problems(tmp_path):
                         "--out", str(tmp_path), "--symmetric"], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip() == "pinped: error: --symmetric applies to the pedaling problem only"
+
+
+def test_results_of_older_versions_rebuild_their_own_problem():
+    """A summary written before the reference, steady and knee options (none recorded) rebuilds the
+    problem solved then (synthetic profile, free final state, 2D_gait knee paths) in pinped verify and
+    pinped plot; a current summary rebuilds itself."""
+    from pinped.verify import rebuild_problem
+
+    old = rebuild_problem({"problem": "pedaling", "build_options": {"nodes": 9, "cycles": 2}}, "DIR")
+    o = old.pedaling.options
+    assert (o["reference"], o["steady"], o["knee"]) == ("synthetic", False, "2D_gait")
+    assert old.model.path.name == "bicycle_rider_2dgait_knee.urdf" and old.final_values == {}
+    new = pedaling.build(nodes=9, cycles=2)
+    again = rebuild_problem({"problem": "pedaling", "build_options": new.pedaling.options}, "DIR")
+    assert again.pedaling.options == new.pedaling.options
+    assert again.periodic_offsets == new.periodic_offsets and again.model.path == new.model.path
+

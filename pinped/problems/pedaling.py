@@ -380,10 +380,24 @@ def summarize(problem, solution) -> dict:
     return out
 
 
+def saved_options(options: dict) -> dict:
+    """The build options of a saved summary (``build_options``) with the defaults of the version
+    that wrote it for the options it did not record: no ``knee`` -> "2D_gait" (the shipped model's
+    paths then), no ``steady`` -> False and no ``reference`` -> "synthetic" (the problem before
+    these options)."""
+    out = dict(options)
+    out.setdefault("knee", "2D_gait")
+    if "steady" not in out:
+        out["steady"] = False
+    if "reference" not in out:
+        out["reference"] = "synthetic"
+    return out
+
+
 def entry():
     """Registry entry: build, continuation as the initial guess, summary."""
     from .pedaling_continuation import continuation
     from .registry import Entry
 
-    return Entry(build, continuation, summarize, guess_by_solver=True)
+    return Entry(build, continuation, summarize, guess_by_solver=True, saved_options=saved_options)
 

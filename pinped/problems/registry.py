@@ -16,6 +16,9 @@ class Entry:
     #: ``make_model``)
     model_parameters: dict = field(default_factory=dict)
     make_model: Callable | None = None  # (**model parameters) -> (Model, URDF text); build(model=...)
+    #: (build_options of a saved summary) -> the build options that rebuild the problem it was
+    #: solved for (fills in options that older versions did not record, with their defaults then)
+    saved_options: Callable | None = None
 
 
 def _simple():

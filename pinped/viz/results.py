@@ -24,14 +24,13 @@ def rebuild_problem(solution):
 
     if solution.problem not in registry.PROBLEMS:
         return None
-    opts = solution.extra.get("build_options")
+    opts = solution.extra.get("build_options") or {"nodes": solution.nodes}
     entry = registry.get(solution.problem)
-    if opts:
-        import inspect
+    import inspect
 
-        known = inspect.signature(entry.build).parameters
-        return entry.build(**{k: v for k, v in opts.items() if k in known})  # options of other versions dropped
-    return entry.build(nodes=solution.nodes)
+    opts = entry.saved_options(opts) if entry.saved_options else opts  # options older versions did not record
+    known = inspect.signature(entry.build).parameters
+    return entry.build(**{k: v for k, v in opts.items() if k in known})  # options of other versions dropped
 
 
 def _evaluate(reference, arg):
