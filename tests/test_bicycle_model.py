@@ -144,9 +144,8 @@ def _check_paths(err, model, limit_l=3e-3, limit_r=5e-3):
         assert e["length"].shape == (80,)
         rms_l = np.sqrt(np.mean(e["length"] ** 2))
         rms_r = np.sqrt(np.mean(e["arms"] ** 2, axis=0))
-        assert rms_l <= 3e-3, f"{name}: RMS length error {1e3 * rms_l:.2f} mm"
-        assert np.all(rms_r <= 5e-3), f"{name}: RMS moment-arm errors {1e3 * rms_r} mm"
-        assert rms_l <= limit_l and np.all(rms_r <= limit_r), name
+        assert rms_l <= limit_l, f"{name}: RMS length error {1e3 * rms_l:.2f} mm"
+        assert np.all(rms_r <= limit_r), f"{name}: RMS moment-arm errors {1e3 * rms_r} mm"
         m = next(mm for mm in model.muscles if mm.name == name)
         if all(isinstance(p, FixedPoint) for p in m.points):
             assert np.max(np.abs(e["length"])) < 1e-7 and np.max(np.abs(e["arms"])) < 1e-7, name
@@ -163,8 +162,8 @@ def test_paths_against_opensim(gen, model):
     _check_paths({k: v for k, v in g2d.items() if k[:-2] not in MOVING_KNEE}, model)
     # the knee moment arms at deep flexion (knee -120 deg, 16 poses), where 2D_gait's are 5-6 mm
     with open(REFERENCE / "mtu_length_moment_arm_check.csv", newline="") as f:
-        knee = np.array([float(r["knee_angle_r_deg"]) for r in csv.DictReader(f)
-                         if r["model"] == "2D_gait" and r["muscle"] == "vasti_r"])
+        rows = [r for r in csv.DictReader(f) if r["muscle"] == "vasti_r"]
+    knee = np.array([float(r["knee_angle_r_deg"]) for r in rows if r["model"] == "gait10dof18musc"])
     deep = knee == -120
     assert deep.sum() == 16
     for name in ("RF_r", "VAS_r"):
