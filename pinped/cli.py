@@ -176,13 +176,17 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
               help="start from a saved solution (any node count)")
 @click.option("--quiet", is_flag=True, help="no per-iteration lines")
 @click.option("--reference", type=click.Choice(["synthetic", "measured"]), default=None,
-              help="pedaling: tracked pedal angle (default synthetic; measured = Park et al. 2022)")
-@click.option("--exact-cadence", is_flag=True, default=None, help="pedaling: final crank angle 2 pi x cycles")
-@click.option("--steady", is_flag=True, default=None, help="pedaling: end state = start state (crank + 2 pi x cycles)")
+              help="pedaling: tracked pedal angle (default measured = Park et al. 2022)")
+@click.option("--exact-cadence/--no-exact-cadence", default=None,
+              help="pedaling: final crank angle 2 pi x cycles (implied by --steady)")
+@click.option("--steady/--no-steady", default=None,
+              help="pedaling: end state = start state, crank + 2 pi x cycles (default on)")
 @click.option("--symmetric", is_flag=True, default=None, help="pedaling: left activations = right half a cycle earlier")
 @click.option("--effort-weighting", type=click.Choice(["none", "force", "volume"]), default=None,
               help="pedaling: weights of the squared excitations (default none)")
 @click.option("--crank-inertia", type=float, default=None, help="pedaling: crank inertia, kg m^2 (default 0.01)")
+@click.option("--knee", type=click.Choice(["gait10dof18musc", "2D_gait"]), default=None,
+              help="pedaling: knee geometry of the muscle paths (default gait10dof18musc)")
 def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet,
               **pedaling_opts):
     """Solve a ready-made PROBLEM (simple-pedaling, pedaling) and write DIR/summary.json,

@@ -20,8 +20,10 @@ Cost (eq. 30), integrated over [0, T]:
 with theta the crank angle, beta the pedal (foot) angles hip + knee + ankle (absolute foot angle in
 the plane: the pelvis is level and every joint turns about +z; 0 = foot frame level, toe up > 0) and
 ref a Fourier series (``harmonics`` terms) fitted by least squares to the reference CSV
-(``reference_csv``; default ``pinped/data/pedal_angle_reference.csv``, built by
-``tools/make_pedal_reference.py`` from the ankle key points of ``reference/``).
+(``reference_csv``; default the measured profile ``pinped/data/pedal_angle_park2022.csv``,
+``reference="synthetic"``: ``pinped/data/pedal_angle_reference.csv``, built by
+``tools/make_pedal_reference.py`` from the ankle key points of ``reference/``). By default the window
+is a steady state (``steady``): the crank turns exactly ``cycles`` revolutions.
 Units: (rad/s)^2, rad^2, excitation^2; the weights are per second of motion.
 """
 from __future__ import annotations
@@ -44,6 +46,8 @@ REFERENCES = {"synthetic": REFERENCE_CSV, "measured": DATA / "pedal_angle_park20
 #: ``effort_weighting=`` choices: plain sum of squares (eq. 30) or weights proportional to each
 #: muscle's maximum isometric force or volume (f_max l_opt), scaled to mean 1
 EFFORT_WEIGHTINGS = ("none", "force", "volume")
+#: ``knee=`` knee geometry of the muscle paths -> shipped model file (docs/models.md, "Knee")
+KNEE_MODELS = {"gait10dof18musc": "bicycle_rider.urdf", "2D_gait": "bicycle_rider_2dgait_knee.urdf"}
 #: crank moment of inertia of models/bicycle_rider.urdf about the crank axis (kg m^2)
 CRANK_INERTIA = 0.01
 CADENCE_RPM = 60.0
@@ -132,20 +136,26 @@ def pedal_angle(node, side):
 
 def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle=WORK_PER_CYCLE,
           w_speed=W_SPEED, w_pedal=W_PEDAL, w_effort=W_EFFORT, reference_csv=None, periodic=False,
-          quadrature=None, load="constant", harmonics=HARMONICS, model=None, reference="synthetic",
-          exact_cadence=False, steady=False, symmetric=False, effort_weighting="none",
-          crank_inertia=None) -> Problem:
+          quadrature=None, load="constant", harmonics=HARMONICS, model=None, reference="measured",
+          exact_cadence=False, steady=True, symmetric=False, effort_weighting="none",
+          crank_inertia=None, knee="gait10dof18musc") -> Problem:
     """The pedaling problem. ``nodes`` overrides ``dt`` (nodes = cycles x cycle / dt + 1 by default);
     ``periodic=True`` solves one cycle with q, v (crank: + 2 pi) and activations periodic.
 
-    Options (all off by default, the default problem is eq. 30 as above):
-    ``reference`` "synthetic" or "measured" (Park et al. 2022; ``reference_csv`` overrides it);
-    ``exact_cadence`` fixes the final crank angle at 2 pi x cycles (mean cadence exact);
-    ``steady`` makes q, v of the independent coordinates periodic over the window (crank
-    + 2 pi x cycles; implies the exact cadence); ``symmetric`` links the left activations to the right
+    Formulation (docs/pedaling.md): by default the feet track the measured pedal angle
+    (``reference="measured"``, Park et al. 2022; "synthetic": the profile built from ankle key
+    points; ``reference_csv`` overrides both) and the window is a steady state (``steady=True``: q, v
+    of the independent coordinates at the end equal those at the start, crank + 2 pi x cycles, so
+    the window turns exactly ``cycles`` revolutions at ``cadence_rpm`` against ``work_per_cycle`` J
+    per revolution); ``steady=False`` leaves the final state free (with ``reference="synthetic"``
+    the problem solved before these defaults). Options, off by default:
+    ``exact_cadence`` fixes the final crank angle at 2 pi x cycles (mean cadence exact; implied by
+    ``steady``); ``symmetric`` links the left activations to the right
     ones half a revolution earlier (:func:`symmetry_links`); ``effort_weighting`` "none", "force" or
     "volume" (:func:`effort_weights`); ``crank_inertia`` the crank's moment of inertia about its
-    axis (kg m^2; None keeps the model's 0.01)."""
+    axis (kg m^2; None keeps the model's 0.01); ``knee`` the knee geometry of the muscle paths,
+    "gait10dof18musc" (``models/bicycle_rider.urdf``) or "2D_gait" (the fixed knee centre,
+    ``models/bicycle_rider_2dgait_knee.urdf``); it picks the shipped model when ``model`` is None."""
     if load not in ("constant", "ergometer"):
         raise ProblemError(f"load '{load}': expected 'constant' or 'ergometer'")
     for what, v in (("cadence_rpm", cadence_rpm), ("work_per_cycle", work_per_cycle), ("dt", dt),
@@ -156,6 +166,11 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
         raise ProblemError(f"reference '{reference}': expected one of {', '.join(REFERENCES)}")
     if effort_weighting not in EFFORT_WEIGHTINGS:
         raise ProblemError(f"effort_weighting '{effort_weighting}': expected one of {', '.join(EFFORT_WEIGHTINGS)}")
+    if knee not in KNEE_MODELS:
+        raise ProblemError(f"knee '{knee}': expected one of {', '.join(KNEE_MODELS)}")
+    if model is not None and knee != "gait10dof18musc" and getattr(model.path, "name", None) != KNEE_MODELS[knee]:
+        raise ProblemError(f"knee '{knee}' picks the shipped {KNEE_MODELS[knee]}; the model given is another "
+                           "one (generate it with the knee geometry wanted instead)")
     if crank_inertia is not None and not (np.isfinite(crank_inertia) and crank_inertia > 0):
         raise ProblemError(f"crank_inertia {crank_inertia} kg m^2: need a positive number")
     if not (cadence_rpm > 0 and work_per_cycle >= 0 and dt > 0):
@@ -163,7 +178,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
     cycles = 1 if periodic else int(cycles)
     if cycles < 1:
         raise ProblemError(f"cycles = {cycles}: need at least one crank cycle")
-    m = model if model is not None else load_model(model_path("bicycle_rider.urdf"))
+    m = model if model is not None else load_model(model_path(KNEE_MODELS[knee]))
     if crank_inertia is not None:
         m = with_crank_inertia(m, crank_inertia)
     omega = cadence_rpm * 2 * np.pi / 60.0
@@ -217,7 +232,7 @@ def build(nodes=None, cycles=2, dt=0.01, cadence_rpm=CADENCE_RPM, work_per_cycle
                    w_speed=w_speed, w_pedal=w_pedal, w_effort=w_effort, reference_csv=str(ref_csv),
                    periodic=periodic, quadrature=p.quadrature, load=load, harmonics=harmonics,
                    reference=reference, exact_cadence=exact_cadence, steady=steady, symmetric=symmetric,
-                   effort_weighting=effort_weighting, crank_inertia=crank_inertia)
+                   effort_weighting=effort_weighting, crank_inertia=crank_inertia, knee=knee)
     p.setup = PedalingSetup(omega, cycle, cycles, periodic, load, torque, coeffs, str(ref_csv), options)
     return p
 
@@ -295,6 +310,8 @@ def summarize(problem, solution) -> dict:
 
     * ``cadence_rpm``: mean cadence (crank angle turned / time); ``final_cadence_rpm``: crank speed
       at the last node; ``revolutions_last_cycle``: crank angle turned / 2 pi;
+      ``window_revolutions``, ``window_cadence_rpm``: the same over the whole window (exactly
+      ``cycles`` and the target cadence with ``steady`` or ``exact_cadence``);
     * ``work_last_cycle_J``: work the load absorbed over the last cycle's duration (J, trapezoid of
       -tau_load v like the collocation); ``work_per_revolution_J``: that work divided by
       ``revolutions_last_cycle``; ``mean_power_W``: that work / T;
@@ -318,6 +335,8 @@ def summarize(problem, solution) -> dict:
     turned = float(q[-1, ic] - q[0, ic])
     revs = turned / (2 * np.pi)
     cadence = turned / (t[-1] - t[0]) * 60.0 / (2 * np.pi)
+    crank = np.asarray(solution.q)[:, ic]
+    window_revs = float(crank[-1] - crank[0]) / (2 * np.pi)
     work = -float(np.trapezoid(load_torque(st, v[:, ic]) * v[:, ic], t))
     Q, V = np.asarray(solution.q), np.asarray(solution.v)
     gap_q = gap_v = 0.0
@@ -347,6 +366,8 @@ def summarize(problem, solution) -> dict:
     split = work_split(t, moments, revs)
     out = dict(cadence_rpm=float(cadence), final_cadence_rpm=float(V[-1, ic] * 60 / (2 * np.pi)),
                revolutions_last_cycle=revs, work_last_cycle_J=work, work_per_revolution_J=work / revs,
+               window_revolutions=window_revs,
+               window_cadence_rpm=window_revs * 60.0 / float(solution.time[-1] - solution.time[0]),
                mean_power_W=work / (t[-1] - t[0]),
                steady_state_gap=dict(q_rad=float(gap_q), v_rad_s=float(gap_v)),
                pedal_angle_rms_deg=float(np.degrees(np.sqrt(np.mean(np.concatenate(err) ** 2)))),
@@ -357,3 +378,18 @@ def summarize(problem, solution) -> dict:
                build_options=dict(st.options), continuation=list(st.continuation),
                continuation_time_s=float(sum(r["wall_time_s"] for r in st.continuation)))
     return out
+
+
+def saved_options(options: dict) -> dict:
+    """The build options of a saved summary (``build_options``) with the defaults of the version
+    that wrote it for the options it did not record: no ``knee`` -> "2D_gait" (the shipped model's
+    paths then), no ``steady`` -> False and no ``reference`` -> "synthetic" (the problem before
+    these options)."""
+    out = dict(options)
+    out.setdefault("knee", "2D_gait")
+    if "steady" not in out:
+        out["steady"] = False
+    if "reference" not in out:
+        out["reference"] = "synthetic"
+    return out
+

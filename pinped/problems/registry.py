@@ -16,6 +16,9 @@ class Entry:
     #: ``make_model``)
     model_parameters: dict = field(default_factory=dict)
     make_model: Callable | None = None  # (**model parameters) -> (Model, URDF text); build(model=...)
+    #: (build_options of a saved summary) -> the build options that rebuild the problem it was
+    #: solved for (fills in options that older versions did not record, with their defaults then)
+    saved_options: Callable | None = None
 
 
 def _simple():
@@ -28,11 +31,11 @@ def _pedaling():
     """Build, the continuation as the initial guess, the pedaling summary; the bicycle-rider's
     fit parameters as model parameters of a sweep."""
     from ..model import bicycle
-    from .pedaling import build, summarize
+    from .pedaling import build, saved_options, summarize
     from .pedaling_continuation import continuation
 
     return Entry(build, continuation, summarize, guess_by_solver=True, model_parameters=bicycle.defaults(),
-                 make_model=bicycle.sweep_model)
+                 make_model=bicycle.sweep_model, saved_options=saved_options)
 
 
 PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling}
