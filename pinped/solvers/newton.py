@@ -362,16 +362,26 @@ def _plain_line_search(run, st, d):
 
 def _final_check(run, st, hv):
     """The inertia of the Newton matrix at a stationary point: {'inertia', 'saddle', 'inertia_status'}.
-    Counted by QDLDL whatever the step's factorization: measured at the linear-activation pedaling
+    Counted by the run's own solver, and where that is SuperLU and its count says saddle (or it
+    fails), counted again by QDLDL, whose count decides: measured at the linear-activation pedaling
     cycle (26 nodes), whose dense reduced Hessian is positive definite (smallest eigenvalue 5e-8),
-    symmetric-mode SuperLU counted two negative pivots too many, QDLDL the dense count."""
+    symmetric-mode SuperLU counted two negative pivots too many, QDLDL the dense count. (QDLDL for
+    every check would cost 1.8 s at 201 pedaling nodes, against 0.2 s for SuperLU.)"""
     S = run.S
     U = S.matrix(hv, st.ev, S.active(st.X, st.ev), run.o.mu_min, DELTA_FLOOR * _scale(hv, S))
+    want_negative = S.m + S.p
+    if run.lin.method == "superlu":
+        try:
+            inertia = run.lin.factor(U).inertia
+            if inertia[1] <= want_negative and inertia[2] == 0:
+                return dict(inertia=list(inertia), saddle=False, inertia_status="checked (LDL^T inertia)")
+        except SingularMatrix:
+            pass
     try:
         inertia = SymmetricSolver(S.pattern(), "ldl").factor(U).inertia
     except SingularMatrix:
         return dict(inertia=None, saddle=False, inertia_status="factorization failed: not checked")
-    return dict(inertia=list(inertia), saddle=inertia[1] > S.m + S.p, inertia_status="checked (LDL^T inertia)")
+    return dict(inertia=list(inertia), saddle=inertia[1] > want_negative, inertia_status="checked (LDL^T inertia)")
 
 
 def saddle_check(nlp, x, lam, lam_bounds, options: NewtonOptions | None = None) -> dict:
