@@ -22,3 +22,26 @@ def write(line: str):
     from tqdm import tqdm
 
     tqdm.write(line, file=sys.stdout)
+
+
+def phases(total: int, desc: str):
+    """(callback, close) for a command of ``total`` phases: ``callback(label)`` advances a bar as
+    each phase starts (the label shown beside it); ``close()`` ends the bar and returns the wall
+    time since the first call (s)."""
+    import time
+
+    b = bar(total=total, desc=desc, unit="phase")
+    t0, seen = time.perf_counter(), [0]
+
+    def callback(label):
+        if seen[0]:
+            b.update(1)
+        seen[0] += 1
+        b.set_postfix_str(label, refresh=True)
+
+    def close():
+        b.update(total - b.n)
+        b.close()
+        return time.perf_counter() - t0
+
+    return callback, close

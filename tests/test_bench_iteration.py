@@ -104,6 +104,16 @@ def test_bench_iteration_prints_the_table_and_writes_json(tmp_path, capfd):
         assert sum(s["parts_s"].values()) == pytest.approx(s["wall_s"])
         assert s["calls"]["derivatives"] >= s["iterations"]  # a Jacobian and a Hessian per iteration at least
     assert res["referee"]["objective"] == pytest.approx(res["solvers"][1]["objective"], rel=1e-6)
+    assert "Total wall time" in text.strip().splitlines()[-1]
+    assert "bench iteration swing-up" in err  # the progress bar (stderr)
+
+
+def test_bench_iteration_reports_each_phase_it_announces():
+    from pinped.bench.iteration import phases, run
+
+    labels = []
+    run("swing-up", 11, ("newton",), max_iter=200, referee=False, progress=labels.append)
+    assert labels == ["initial guess", "newton"] and len(labels) == phases("swing-up", ("newton",), False)
 
 
 def test_bench_iteration_rejects_bad_input(capfd):

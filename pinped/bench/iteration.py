@@ -152,13 +152,21 @@ def _row(name, res, wall, proxy):
                 converged=bool(res.converged), status=res.status)
 
 
+def phases(problem, solvers=("newton", "ipopt"), referee=True) -> int:
+    """How many times :func:`run` calls its ``progress`` (the initial guess, each solver, the referee)."""
+    return 1 + len(solvers) + int(referee and problem == "swing-up")
+
+
 def run(problem, nodes=None, solvers=("newton", "ipopt"), tol=1e-9, max_iter=200, referee=True,
-        codegen=None, guess="default", dynamics=None) -> dict:
-    """Run the benchmark; returns the result dict (the --json content)."""
+        codegen=None, guess="default", dynamics=None, progress=None) -> dict:
+    """Run the benchmark; returns the result dict (the --json content). ``progress(label)``: called
+    as each phase starts (:func:`phases` of them), e.g. to draw a progress bar."""
+    progress = progress or (lambda label: None)
     from ..solvers.newton import NewtonOptions, solve_newton
     from ..transcription import Transcription
 
     load = os.getloadavg()
+    progress("initial guess")
     prob, x0 = build(problem, nodes, guess)
     t = time.perf_counter()
     opts = {k: v for k, v in (("codegen_option", codegen), ("dynamics", dynamics)) if v is not None}
@@ -172,6 +180,7 @@ def run(problem, nodes=None, solvers=("newton", "ipopt"), tol=1e-9, max_iter=200
                load_average=list(load), solvers=[])
     proxy = TimingProxy(nlp)
     for name in solvers:
+        progress(name)
         proxy.reset()
         t, c0 = time.perf_counter(), time.process_time()
         if name == "newton":
@@ -193,6 +202,7 @@ def run(problem, nodes=None, solvers=("newton", "ipopt"), tol=1e-9, max_iter=200
     if referee and problem == "swing-up":
         from .referee_swingup import solve_referee
 
+        progress("referee")
         c0 = time.process_time()
         r = solve_referee(prob.nodes, x0, tol, max_iter=max_iter)
         r["cpu_s"] = time.process_time() - c0  # includes the referee's set-up

@@ -190,21 +190,30 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
+def phases(repeat=3) -> int:
+    """How many times :func:`run_bench` calls its ``progress``: the initial guess, three solvers per
+    repetition, the profiled run."""
+    return 2 + 3 * max(repeat, 1)
+
+
 def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_opts=None, echo=None,
-              multipliers="default"):
+              multipliers="default", progress=None):
     """Run the comparison; writes DIR/solvers.csv and DIR/profile_pinped.txt; returns the rows.
     ``multipliers``: "default" (each solver's: zero / IPOPT's least squares) or "guess" (both start
     from the multipliers of the guess, which must then be a Solution of this NLP). ``echo(line)``:
-    where the report lines go (default: the ``pinped.bench.solvers`` logger, INFO)."""
+    where the report lines go (default: the ``pinped.bench.solvers`` logger, INFO). ``progress(label)``:
+    called as each phase starts (:func:`phases` of them)."""
     import logging
 
     echo = echo or logging.getLogger(__name__).info
+    progress = progress or (lambda label: None)
     from .. import pipeline
     from ..solvers.ipopt import require_cyipopt
     from ..transcription import Transcription
 
     require_cyipopt()  # fail early when IPOPT is missing
     ipopt_opts = dict(ipopt_opts or {})
+    progress("initial guess")
     run, prob = _load(problem, nodes)
     nlp = Transcription(prob)
     guess = pipeline.initial_guess(run)  # an array, or a warm start (pedaling: the continuation's last step)
@@ -220,14 +229,18 @@ def run_bench(problem, out, nodes=None, tol=1e-9, max_iter=200, repeat=3, ipopt_
     nlp.hessian(x0, np.zeros(nlp.m), 1.0)
     runs = {"pinped": [], "ipopt": [], "ipopt-strict": []}
     strict = None
-    for _ in range(max(repeat, 1)):
+    for k in range(max(repeat, 1)):
+        progress(f"pinped {k + 1}")
         runs["pinped"].append(_run("pinped", nlp, x0, tol, max_iter, {}, *start))
+        progress(f"ipopt {k + 1}")
         runs["ipopt"].append(_run("ipopt", nlp, x0, tol, max_iter, ipopt_opts, *start))
         if strict is None:
             strict = {"compl_inf_tol": strict_compl_tol(nlp, runs["ipopt"][0][0], tol), **ipopt_opts}
+        progress(f"ipopt-strict {k + 1}")
         runs["ipopt-strict"].append(_run("ipopt", nlp, x0, tol, max_iter, strict, *start))
     rows = [_row(name, nlp, r) for name, r in runs.items()]
     atomic.write_text(f"{out}/solvers.csv", _csv(rows))
+    progress("profiled pinped run")
     atomic.write_text(f"{out}/profile_pinped.txt", profile_newton(nlp, x0, tol, max_iter, 25, *start))
 
     p = rows[0]

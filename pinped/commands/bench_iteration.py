@@ -3,7 +3,8 @@ import json
 
 import click
 
-from ..bench.iteration import (PROBLEMS, run, table_text)
+from .. import progress
+from ..bench.iteration import PROBLEMS, phases, run, table_text
 from ..errors import InputError
 from ..io import atomic
 
@@ -38,8 +39,13 @@ def iteration_cmd(problem, nodes, solvers, tol, max_iter, guess, referee, codege
         from ..solvers.ipopt import require_cyipopt
 
         require_cyipopt()
-    res = run(problem, nodes, names, tol, max_iter, referee, codegen, guess, dynamics)
+    step, close = progress.phases(phases(problem, names, referee), f"bench iteration {problem}")
+    try:
+        res = run(problem, nodes, names, tol, max_iter, referee, codegen, guess, dynamics, step)
+    finally:
+        wall = close()
     click.echo(table_text(res))
     if json_path:
         atomic.write_text(json_path, json.dumps(res, indent=1, default=float) + "\n")
         click.echo(f"results in {json_path}")
+    click.echo(f"Total wall time {wall:.1f} s.")

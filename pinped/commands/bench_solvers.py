@@ -1,7 +1,8 @@
 """``pinped bench solvers``: the Newton solver against IPOPT (:mod:`pinped.bench.solvers`)."""
 import click
 
-from ..bench.solvers import (parse_options, run_bench)
+from .. import progress
+from ..bench.solvers import parse_options, phases, run_bench
 
 
 @click.command("solvers")
@@ -18,7 +19,12 @@ from ..bench.solvers import (parse_options, run_bench)
 def solvers_cmd(problem, out, nodes, tol, max_iter, repeat, ipopt_option, multipliers):
     """pinped's Newton solver against IPOPT on the same NLP; writes DIR/solvers.csv and
     DIR/profile_pinped.txt and prints the wall-time ratios."""
-    rows = run_bench(problem, out, nodes, tol, max_iter, repeat, parse_options(ipopt_option), click.echo,
-                     multipliers)
+    step, close = progress.phases(phases(repeat), f"bench solvers {problem}")
+    try:
+        rows = run_bench(problem, out, nodes, tol, max_iter, repeat, parse_options(ipopt_option), progress.write,
+                         multipliers, step)
+    finally:
+        wall = close()
+    click.echo(f"Total wall time {wall:.1f} s.")
     if not all(r["converged"] for r in rows):
         raise SystemExit(1)

@@ -97,7 +97,7 @@ class NewtonOptions:
     armijo: sufficient-decrease constant; min_step: smallest step of the line search.
     check_inertia: at convergence, check that the Newton matrix has the inertia of a minimum.
     verbose: log every iteration at INFO level (logger ``pinped.solvers.newton``).
-    scaling: iterate on the NLP in units of each variable's typical magnitude at x0
+    scaling: with the filter globalization, iterate on the NLP in units of each variable's typical magnitude at x0
     (``nlp.variable_scale(x0)``, :mod:`pinped.solvers.scaling`); the history's |E|, ``tol``
     and ``delta`` are then in scaled units (the constraints keep theirs).
     """
@@ -439,7 +439,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
     nb = len(nlp.bound_rows()[0])
     lam_bounds0 = np.zeros(nb) if lam_bounds0 is None else np.asarray(lam_bounds0, float)
     typical = getattr(nlp, "variable_scale", None)
-    scale = np.asarray(typical(x0), float) if o.scaling and typical else np.ones(nlp.n)
+    use = o.scaling and typical and o.globalization != "none"  # the paper's plain iteration: its own units
+    scale = np.asarray(typical(x0), float) if use else np.ones(nlp.n)
     if not np.all(np.isfinite(scale)) or np.all(scale == 1.0):
         return _solve(nlp, np.concatenate([x0, lam0, lam_bounds0]), o, callback, should_stop)
     scaled = ScaledNLP(nlp, scale)
