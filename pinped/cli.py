@@ -237,6 +237,12 @@ def _register():
                 raise
 
 
+def app():
+    """The ``pinped`` click group with every command registered (for click's CliRunner)."""
+    _register()
+    return main
+
+
 #: longest word (a name, a number) an error line quotes in full
 MAX_WORD = 256
 

@@ -250,9 +250,9 @@ def test_edited_model_moves_the_moment_arms(model):
 
 
 def test_check_model_prints_the_muscle_table(model):
-    from pinped.cli import main
+    from pinped.cli import app
 
-    out = CliRunner().invoke(main, ["check", "model", str(MODEL)])
+    out = CliRunner().invoke(app(), ["check", "model", str(MODEL)])
     assert out.exit_code == 0, out.output
     assert "degrees of freedom: 3" in out.output
     lines = out.output.splitlines()

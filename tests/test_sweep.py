@@ -283,20 +283,20 @@ def test_warm_starts_follow_the_plan_and_reach_the_cold_optimum(tmp_path):
 
 def test_cli_sweep_and_sweep_plot(tmp_path):
     import pinped.commands.sweep  # noqa: F401 -- registers the commands
-    from pinped.cli import main
+    from pinped.cli import app
 
     f = write_spec(tmp_path, "[options]\nnodes = 21\n[grid]\ncadence_rpm = [60.0, 62.0]\ntorque_bound = [15.0]\n")
     out = tmp_path / "out"
-    r = CliRunner().invoke(main, ["sweep", str(f), "--out", str(out), "--workers", "0", "--quiet"])
+    r = CliRunner().invoke(app(), ["sweep", str(f), "--out", str(out), "--workers", "0", "--quiet"])
     assert r.exit_code == 0, r.output
     assert "2 of 2 points finished (2 solved now in " in r.output
     assert "per minute), 0 from an earlier run), 2 converged, 0 failed" in r.output
     assert (out / "sweep.png").stat().st_size > 1000 and (out / "spec.toml").read_text() == f.read_text()
-    r = CliRunner().invoke(main, ["sweep", str(f), "--out", str(out), "--workers", "0"])
+    r = CliRunner().invoke(app(), ["sweep", str(f), "--out", str(out), "--workers", "0"])
     assert r.exit_code == 0 and "(0 solved now, 2 from an earlier run)" in r.output
     assert "cadence_rpm-62.0__torque_bound-15.0" in r.output  # the table
     fig = tmp_path / "fig.svg"
-    r = CliRunner().invoke(main, ["sweep-plot", str(out / "sweep.csv"), "--x", "cadence_rpm", "--y",
+    r = CliRunner().invoke(app(), ["sweep-plot", str(out / "sweep.csv"), "--x", "cadence_rpm", "--y",
                                   "iterations", "--hue", "torque_bound", "--out", str(fig)])
     assert r.exit_code == 0, r.output
     assert fig.read_text().lstrip().startswith("<?xml")
