@@ -35,11 +35,16 @@ class NodeSymbols:
     def u(self, control): return self.var(f"u:{control}")
     def a(self, muscle): return self.var(f"a:{muscle}")
 
-    def point(self, link: str, offset=(0.0, 0.0, 0.0)) -> ca.SX:
-        """World position (3,) SX, m, of the point at ``offset`` (m) in ``link``'s frame."""
+    @property
+    def kinematics(self) -> SymbolicKinematics:
+        """The node's :class:`~pinped.model.kinematics.SymbolicKinematics` (built on first use)."""
         if self._kin is None:
             self._kin = SymbolicKinematics(self._layout.model, self.w[self._layout.q])
-        return self._kin.point(link, offset)
+        return self._kin
+
+    def point(self, link: str, offset=(0.0, 0.0, 0.0)) -> ca.SX:
+        """World position (3,) SX, m, of the point at ``offset`` (m) in ``link``'s frame."""
+        return self.kinematics.point(link, offset)
 
     @property
     def controls(self) -> ca.SX:

@@ -124,6 +124,8 @@ class Problem:
     urdf_damping: bool = True
     #: bound the coordinates by the URDF's <limit> (Model.urdf_limits)
     urdf_limits: bool = False
+    #: apply the model's contact spheres (<pinped:contact>, Model.contacts) as loads (pinped.contact)
+    contact: bool = True
 
     def __post_init__(self):
         if not (isinstance(self.nodes, (int, np.integer)) and not isinstance(self.nodes, bool)
@@ -146,6 +148,11 @@ class Problem:
         if self.urdf_limits:
             for c, (lo, hi) in getattr(self.model, "urdf_limits", {}).items():
                 self.bound(f"q:{c}", lo, hi)
+        if self.contact and getattr(self.model, "contacts", ()):
+            from .contact import LOAD_PREFIX, add_contact_loads
+
+            if not any(ld.name.startswith(LOAD_PREFIX) for ld in self.loads):  # dataclasses.replace keeps them
+                add_contact_loads(self)
 
     # --- actuators -------------------------------------------------------------------------
     def add_torque(self, coordinate, lower=-np.inf, upper=np.inf, name=None) -> str:

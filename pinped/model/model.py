@@ -17,6 +17,9 @@ URDF parsers ignore them. Recognised elements, all direct children of ``<robot>`
     a reference configuration near which loop closures are solved (default: zeros).
 ``<pinped:muscle ...>``
     Hill muscles with path points; parsed by :mod:`pinped.muscles`.
+``<pinped:contact ...>``
+    contact spheres against a ground half-space; parsed by :mod:`pinped.model.contact`, forces in
+    :mod:`pinped.contact`.
 
 URDF ``continuous`` joints are read as revolute joints without limits so that every coordinate is a
 plain angle (nq == nv); joints with more than one degree of freedom are rejected.
@@ -101,6 +104,8 @@ class Model:
     link_masses: dict = field(default_factory=dict)
     #: one-line notes for ``pinped check model`` (what is not applied, missing meshes)
     notes: list = field(default_factory=list)
+    #: contact spheres (:class:`pinped.model.contact.ContactSphere`), applied as loads by Problem
+    contacts: tuple = ()
 
     @property
     def nq(self) -> int:
@@ -475,6 +480,13 @@ def load_model(path, text: str | None = None) -> Model:
 
     model.muscles = parse_muscles(root, model)
     check_paths(model)
+    from .contact import parse_contacts
+
+    model.contacts = parse_contacts(root, model)
+    if model.contacts:
+        n = len(model.contacts)
+        model.notes.append(f"contact spheres ({n}) are applied as loads by Problem (smooth sphere/half-space forces, "
+                           "pinped.contact); Problem(..., contact=False) leaves them out")
     return model
 
 

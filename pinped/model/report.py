@@ -31,8 +31,32 @@ def model_report(model) -> str:
     if model.notes:
         lines.append(f"notes ({len(model.notes)}):")
         lines += [f"  {n}" for n in model.notes]
+    if model.contacts:
+        lines.append(contact_table(model))
     if model.muscles:
         from ..muscles.report import muscle_table
 
         lines.append(muscle_table(model))
     return "\n".join(lines)
+
+
+def contact_table(model) -> str:
+    """Name, link, radius (m), indentation (mm) and force on the link (N, world frame) of every
+    contact sphere at the reference pose at rest."""
+    from ..contact import contact_function
+
+    F = np.asarray(contact_function(model)(model.reference_pose, np.zeros(model.nq))[0])
+    lines = [f"contact spheres ({len(model.contacts)}), at the reference pose at rest:",
+             f"  {'name':<12} {'link':<12} {'radius m':>8} {'indent mm':>9}  force N (world x y z)"]
+    for k, s in enumerate(model.contacts):
+        lines.append(f"  {s.name:<12} {s.link:<12} {s.radius:>8.4f} {_indentation(model, s):>9.3f}  "
+                     f"{np.array2string(F[:, k], precision=1, suppress_small=True)}")
+    return "\n".join(lines)
+
+
+def _indentation(model, s) -> float:
+    """Indentation (mm) of sphere ``s`` into its half-space at the reference pose."""
+    data = model.pin.createData()
+    pin.framesForwardKinematics(model.pin, data, model.reference_pose)
+    c = data.oMf[model.frame_id(s.link)].act(np.asarray(s.xyz, float))
+    return 1e3 * (s.radius - float(np.asarray(s.normal) @ (c - np.asarray(s.point))))
