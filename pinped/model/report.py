@@ -45,7 +45,7 @@ def contact_table(model) -> str:
     contact sphere at the reference pose at rest."""
     from ..contact import contact_function
 
-    F = np.asarray(contact_function(model)(model.reference_pose, np.zeros(model.nq))[0])
+    F = np.asarray(contact_function(model)(model.reference_pose, np.zeros(model.nq))[0]) + 0.0  # no -0
     lines = [f"contact spheres ({len(model.contacts)}), at the reference pose at rest:",
              f"  {'name':<12} {'link':<12} {'radius m':>8} {'indent mm':>9}  force N (world x y z)"]
     for k, s in enumerate(model.contacts):
