@@ -67,20 +67,29 @@ class Goal:
 
 
 class Effort(Goal):
-    """Sum of squared controls (all, or the named ones): integral of sum u_i^2."""
+    """Sum of controls (all, or the named ones) to the power ``exponent``: integral of sum |u_i|^p.
 
-    def __init__(self, controls=None, name="effort"):
-        self.controls, self.name = controls, name
+    ``exponent`` p >= 2 (default 2, squared controls); p > 2 is written |u|^p with ``fabs``, twice
+    continuously differentiable for p >= 2 (e.g. p = 3 as OpenSim Moco's MocoControlGoal exponent 3)."""
+
+    def __init__(self, controls=None, name="effort", exponent=2):
+        if not (isinstance(exponent, (int, float)) and np.isfinite(exponent) and exponent >= 2):
+            raise ProblemError(f"goal '{name}': exponent {exponent!r}: need a number >= 2 (the cost must be "
+                               "twice differentiable at u = 0)")
+        self.controls, self.name, self.exponent = controls, name, float(exponent)
 
     def check(self, problem):
         for c in self.controls or []:
             problem.layout.index(f"u:{c}")
 
+    def _power(self, u):
+        return u ** 2 if self.exponent == 2 else ca.fabs(u) ** self.exponent
+
     def integrand(self, node):
         if self.controls is None:
             u = node.controls
-            return ca.sumsqr(u)
-        return sum(node.u(c) ** 2 for c in self.controls)
+            return ca.sumsqr(u) if self.exponent == 2 else ca.sum1(self._power(u))
+        return sum(self._power(node.u(c)) for c in self.controls)
 
 
 class TargetSpeed(Goal):
