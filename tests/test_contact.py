@@ -1,7 +1,7 @@
 """Contact spheres (<pinped:contact>, pinped.contact): the force against OpenSim's
 SmoothSphereHalfSpaceForce, its derivatives against finite differences (alone and through the
 transcription), the loads a Problem gets, and bad input."""
-import csv
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -21,69 +21,24 @@ from pinped.transcription import Transcription
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT / "tests" / "data" / "reference"  # vendored, see its README.md
-PARAMS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
-          "transition_velocity", "derivative_smoothing", "hertz_smoothing", "hunt_crossley_smoothing")
 
 
-def _csv(name):
-    with open(REFERENCE / name, newline="") as f:
-        return list(csv.DictReader(f))
+def _tool():
+    spec = importlib.util.spec_from_file_location("compare_contact_opensim", ROOT / "tools" / "compare_contact_opensim.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
-SPHERES = {r["sphere"]: r for r in _csv("contact_spheres_2D_gait.csv")}
-
-
-def one_body(sphere, extra=""):
-    """URDF text: a body on x, y slides and a z rotation (OpenSim's PlanarJoint) carrying the sphere
-    ``sphere`` (a row of contact_spheres_2D_gait.csv) against the floor y = 0."""
-    s = SPHERES[sphere]
-    params = " ".join(f'{p}="{s[p]}"' for p in PARAMS)
-    return f"""<robot name="one_body" xmlns:pinped="urn:pinped">
-  <pinped:gravity xyz="0 -9.81 0"/>
-  <link name="ground"/><link name="slide_x"/><link name="slide_y"/>
-  <link name="body"><inertial><mass value="1"/>
-    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="tx" type="prismatic"><parent link="ground"/><child link="slide_x"/><axis xyz="1 0 0"/>
-    <limit lower="-5" upper="5" effort="0" velocity="0"/></joint>
-  <joint name="ty" type="prismatic"><parent link="slide_x"/><child link="slide_y"/><axis xyz="0 1 0"/>
-    <limit lower="-5" upper="5" effort="0" velocity="0"/></joint>
-  <joint name="rz" type="revolute"><parent link="slide_y"/><child link="body"/><axis xyz="0 0 1"/>
-    <limit lower="-5" upper="5" effort="0" velocity="0"/></joint>
-  <pinped:contact name="{sphere}" link="body" xyz="{s['location_m']}" radius="{s['radius_m']}" {params}
-                  normal="0 1 0" point="0 0 0" {extra}/>
-</robot>"""
-
-
-def _state(model, r):
-    ix = [model.coordinate_index(c) for c in ("tx", "ty", "rz")]
-    q, v = np.zeros(3), np.zeros(3)
-    q[ix] = [float(r["tx_m"]), float(r["ty_m"]), float(r["angle_rad"])]
-    v[ix] = [float(r["tx_speed_m_s"]), float(r["ty_speed_m_s"]), float(r["angle_speed_rad_s"])]
-    return q, v, ix
+TOOL = _tool()
+SPHERES = TOOL.spheres(REFERENCE)
+one_body = TOOL.one_body
 
 
 def _errors(extra=""):
-    """Per row of OpenSim's table: (|F - F_osim| / |F_osim|, |Mz - Mz_osim| / (|F_osim| |P - o|)),
-    pinped's generalized forces on tx, ty, rz against OpenSim's force and torque on the body."""
-    rows = _csv("contact_force_check.csv")
-    out = []
-    for name in SPHERES:
-        model = load_model(None, text=one_body(name, extra))
-        fun = contact_function(model)
-        mine = [r for r in rows if r["sphere"] == name]
-        assert len(mine) == 120
-        for r in mine:
-            q, v, ix = _state(model, r)
-            F, P, tau = (np.asarray(x) for x in fun(q, v))
-            tau = tau.ravel()[ix]
-            ref_f = np.array([float(r["force_x_N"]), float(r["force_y_N"])])
-            ref_m = float(r["torque_z_Nm"])
-            np.testing.assert_allclose(tau[:2], F[:2, 0], rtol=0, atol=1e-12)  # slides: J^T F = F
-            lever = np.hypot(*(P[:2, 0] - q[ix[:2]]))
-            scale = np.linalg.norm(ref_f)
-            out.append((np.linalg.norm(tau[:2] - ref_f) / scale, abs(tau[2] - ref_m) / (scale * lever),
-                        float(r["indentation_m"]), scale))
-    return np.array(out)
+    e = TOOL.contact_errors(extra, REFERENCE)
+    np.testing.assert_allclose(e[:, 4], 0.0, atol=1e-12)  # the slides carry the force itself: J^T F = F
+    return e[:, :4]
 
 
 def test_force_matches_opensim_within_one_percent():

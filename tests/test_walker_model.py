@@ -12,7 +12,6 @@ import scipy.sparse as sp
 from click.testing import CliRunner
 
 from fd import assert_matches_fd
-from pinped.contact import contact_function
 from pinped.goals import Effort
 from pinped.model import load_model
 from pinped.muscles.spec import FixedPoint
@@ -23,8 +22,6 @@ ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "models" / "walker_2d.urdf"
 REFERENCE = ROOT / "tests" / "data" / "reference"  # vendored, see its README.md
 GROUPS = ("PSOAS", "RF", "VAS", "GMAX", "HAMS", "BFsh", "GAS", "SOL", "TA")
-OPENSIM_NAMES = {"hip_flexion_r": "hip_r", "knee_angle_r": "knee_r", "ankle_angle_r": "ankle_r",
-                 "hip_flexion_l": "hip_l", "knee_angle_l": "knee_l", "ankle_angle_l": "ankle_l"}
 
 
 def _tool(name):
@@ -93,36 +90,16 @@ def test_paths_against_opensim(gen, model):
             assert np.max(np.abs(e["length"])) < 1e-7 and np.max(np.abs(e["arms"])) < 1e-7, name
 
 
-def _inverse_dynamics_errors(model):
-    """(|RNEA - contact - OpenSim| per sample and coordinate, |contact force| per sample)."""
-    with open(REFERENCE / "walker_inverse_dynamics_check.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    names = [c[2:] for c in rows[0] if c.startswith("q_")]
-    ix = [model.coordinate_index(OPENSIM_NAMES.get(n, n)) for n in names]
-    data = model.pin.createData()
-    fun = contact_function(model)
-    err, force = [], []
-    for r in rows:
-        q, v, a = (np.zeros(model.nq) for _ in range(3))
-        for arr, pre in ((q, "q_"), (v, "qdot_"), (a, "qddot_")):
-            arr[ix] = [float(r[pre + n]) for n in names]
-        F, _, tau_c = (np.asarray(x) for x in fun(q, v))
-        tau = pin.rnea(model.pin, data, q, v, a) - tau_c.ravel()
-        err.append(np.abs(tau[ix] - [float(r["tau_" + n]) for n in names]))
-        force.append(np.linalg.norm(F, axis=0).sum())
-    return np.array(err), np.array(force)
-
-
 def test_inverse_dynamics_with_contact_against_opensim(model):
     """60 states with spheres 0-15 mm into the floor: OpenSim's InverseDynamicsSolver on the
     2D_gait skeleton (separate talus, calcn, toes) and spheres equals Pinocchio's RNEA minus the
     contact loads: within 1e-4 N (m) with OpenSim's sharp friction min, within 1% of the contact
     force with the shipped smooth one."""
-    err, force = _inverse_dynamics_errors(model)
+    tool = _tool("compare_contact_opensim")
+    err, force = tool.inverse_dynamics_errors(model, REFERENCE)
     assert err.shape == (60, 10) and np.median(force) > 100
     assert np.all(err.max(axis=1) <= 0.01 * force + 1e-4)  # (some samples leave the floor fast: no force)
-    sharp = load_model(None, text=MODEL.read_text().replace('normal="0 1 0"', 'friction_smoothing="0" normal="0 1 0"'))
-    err, _ = _inverse_dynamics_errors(sharp)
+    err, _ = tool.inverse_dynamics_errors(tool.sharp_walker(), REFERENCE)
     assert err.max() <= 1e-4, err.max()
 
 
