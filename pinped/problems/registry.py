@@ -34,7 +34,13 @@ def _pedaling():
     return e
 
 
-PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling}
+def _walking():
+    from .walking import entry
+
+    return entry()
+
+
+PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling, "walking": _walking}
 
 
 def get(name) -> Entry:

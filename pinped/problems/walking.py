@@ -56,29 +56,49 @@ def symmetry_links(problem):
         link(problem, [(N - 1, name, 1.0), (0, f"{kind}:{mirror(base)}", -1.0)])
 
 
-def build(nodes=21, duration=0.5, speed=1.2, model=None) -> Problem:
-    """The half-gait-cycle prediction on ``nodes`` nodes over ``duration`` s at ``speed`` m/s."""
+def build(nodes=21, duration=0.5, speed=1.2, model=None, quadrature=None, free_time=False) -> Problem:
+    """The half-gait-cycle prediction on ``nodes`` nodes over ``duration`` s at ``speed`` m/s. With
+    ``free_time`` the problem leaves out what :func:`solve_free` adds (the average-speed row and the
+    division by the displacement), ``duration`` is then the start value of the final time."""
     model = model or load_model(model_path("walker_2d.urdf"))
-    p = Problem(model, duration=duration, nodes=nodes, name="walking")
+    p = Problem(model, duration=duration, nodes=nodes, name="walking", quadrature=quadrature or "trapezoid")
     p.use_muscles()
     p.add_torque("lumbar", -LUMBAR_TORQUE, LUMBAR_TORQUE, name="lumbarAct")
     displacement = speed * duration
-    p.add_goal(goals.Effort(name="effort", exponent=EFFORT_EXPONENT), EFFORT_WEIGHT / displacement)
+    effort = goals.Effort(name="effort", exponent=EFFORT_EXPONENT)
+    p.add_goal(effort, EFFORT_WEIGHT if free_time else EFFORT_WEIGHT / displacement)
     for c, (lo, hi) in BOUNDS.items():
         scale = 1.0 if c in ("pelvis_tx", "pelvis_ty") else np.pi / 180
         p.bound(f"q:{c}", lo * scale, hi * scale)
     p.periodic([f"{k}:{c}" for c in ("pelvis_tilt", "pelvis_ty", "lumbar") for k in ("q", "v")]
-               + ["v:pelvis_tx", "u:lumbarAct", "q:pelvis_tx"], offsets={"q:pelvis_tx": displacement})
+               + ["v:pelvis_tx", "u:lumbarAct"])
+    if not free_time:  # the average speed: the pelvis moves speed * duration
+        p.periodic(["q:pelvis_tx"], offsets={"q:pelvis_tx": displacement})
     symmetry_links(p)
     return p
 
 
-def guess(problem, hip=(25.0, 20.0), knee=-15.0, tilt=-15.0, lumbar=10.0, indentation=0.003):
+#: Moco's final-time bounds (s)
+FINAL_TIME = (0.4, 0.6)
+
+
+def solve_free(problem, speed=1.2, initial_guess=None, options=None, callback=None):
+    """Solve a ``build(..., free_time=True)`` problem with the final time free in :data:`FINAL_TIME`,
+    the average speed as an endpoint row and the effort divided by the displacement
+    (:func:`pinped.free_time.solve_free_time`, IPOPT)."""
+    from ..free_time import solve_free_time
+
+    return solve_free_time(problem, *FINAL_TIME, average_speed=("pelvis_tx", speed), divide_by_displacement=True,
+                           initial_guess=initial_guess, options=options, callback=callback)
+
+
+def guess(problem, speed=1.2, hip=(25.0, 20.0), knee=-15.0, tilt=-15.0, lumbar=10.0, indentation=0.003):
     """A walking-like initial guess built from nothing (no tracking solution): the pelvis moves at
-    the problem's average speed with tilt ``tilt`` deg, each hip swings as
+    ``speed`` m/s with tilt ``tilt`` deg, each hip swings as
     ``hip[0] -+ hip[1] cos(pi t / T)`` deg (right -, left +: the symmetry holds), knees at ``knee``
     deg, ankles 0, lumbar ``lumbar`` deg; at every node the pelvis height puts the lowest contact
-    sphere ``indentation`` m into the floor. Velocities and accelerations by finite differences,
+    sphere ``indentation`` m into the floor. Velocities by finite differences (0 at both ends, where
+    the cosines are even), accelerations by finite differences of them,
     activations and excitations 0.05, the lumbar torque from inverse dynamics."""
     import pinocchio as pin
 
@@ -96,8 +116,8 @@ def guess(problem, hip=(25.0, 20.0), knee=-15.0, tilt=-15.0, lumbar=10.0, indent
     Q[:, ix("knee_r")] = Q[:, ix("knee_l")] = d(knee)
     Q[:, ix("pelvis_tilt")] = d(tilt)
     Q[:, ix("lumbar")] = d(lumbar)
-    Q[:, ix("pelvis_tx")] = 0.5 * (1.0 - problem.periodic_offsets.get("q:pelvis_tx", 0.0)) \
-        + problem.periodic_offsets.get("q:pelvis_tx", 0.0) * t / T
+    travel = speed * T
+    Q[:, ix("pelvis_tx")] = 0.5 * (1.0 - travel) + travel * t / T
     data = model.pin.createData()
     for k in range(N):
         Q[k, ix("pelvis_ty")] = 0.0
@@ -105,4 +125,55 @@ def guess(problem, hip=(25.0, 20.0), knee=-15.0, tilt=-15.0, lumbar=10.0, indent
         low = min(float(np.asarray(c.normal) @ (data.oMf[model.frame_id(c.link)].act(np.asarray(c.xyz))
                                                  - np.asarray(c.point))) - c.radius for c in model.contacts)
         Q[k, ix("pelvis_ty")] = -low - indentation
-    return kinematic_guess(problem, Q[:, model.independent])
+    # every coordinate but pelvis_tx is even in time about both ends (cosines): zero speed there,
+    # so the guess meets the periodicity and symmetry of the speeds exactly
+    V = np.gradient(Q, t, axis=0)
+    V[[0, -1]] = 0.0
+    V[:, ix("pelvis_tx")] = speed
+    ind = model.independent
+    return kinematic_guess(problem, Q[:, ind], V[:, ind])
+
+
+def ground_reactions(problem, sol):
+    """(N, 2, 2) ground reaction forces on the right and left foot (N; [node, foot, (x, y)]): the sum
+    of each foot's sphere forces (pinped.contact) at the solution's nodes."""
+    from ..contact import contact_function
+
+    model = problem.model
+    fun = contact_function(model)
+    feet = [[k for k, c in enumerate(model.contacts) if c.link == f"foot_{s}"] for s in "rl"]
+    out = np.zeros((len(sol.time), 2, 2))
+    for k in range(len(sol.time)):
+        F = np.asarray(fun(sol.q[k], sol.v[k])[0])
+        for j, idx in enumerate(feet):
+            out[k, j] = F[:2, idx].sum(axis=1)
+    return out
+
+
+def summarize(problem, sol) -> dict:
+    """Walking figures of a solution: average speed (m/s), step length (m: the pelvis displacement
+    over the half cycle), final time, peak vertical ground reaction per foot (N and body weights),
+    stance share per foot (nodes with more than 20 N vertical), peak activation per muscle."""
+    model = problem.model
+    ix = model.coordinate_index("pelvis_tx")
+    T = float(sol.time[-1])
+    step = float(sol.q[-1, ix] - sol.q[0, ix])
+    grf = ground_reactions(problem, sol)
+    weight = sum(model.pin.inertias[i].mass for i in range(model.pin.njoints)) * float(np.linalg.norm(model.pin.gravity.linear))
+    out = {"final_time_s": T, "average_speed_m_s": step / T, "step_length_m": step,
+           "body_weight_N": weight}
+    for j, side in enumerate("rl"):
+        fy = grf[:, j, 1]
+        out[f"peak_vertical_grf_{side}_N"] = float(fy.max())
+        out[f"peak_vertical_grf_{side}_body_weights"] = float(fy.max() / weight)
+        out[f"stance_share_{side}"] = float(np.mean(fy > 20.0))
+    if sol.activation.size:
+        out["peak_activation"] = {m: float(sol.activation[:, i].max()) for i, m in enumerate(sol.muscle_names)}
+    return out
+
+
+def entry():
+    """The registry entry of ``pinped solve walking`` (fixed final time, see the module docstring)."""
+    from .registry import Entry
+
+    return Entry(build=build, guess=guess, summarize=summarize)
