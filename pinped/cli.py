@@ -217,7 +217,7 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
 @click.option("--crank-inertia", type=float, default=None, help="pedaling: crank inertia, kg m^2 (default 0.01)")
 def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet,
               **pedaling_opts):
-    """Solve a ready-made PROBLEM (simple-pedaling, pedaling) and write DIR/summary.json,
+    """Solve a ready-made PROBLEM (simple-pedaling, pedaling, walking) and write DIR/summary.json,
     solution.npz, states.sto, controls.sto and CSV copies."""
     from .errors import InputError
     from .options import check_newton_options

@@ -12,6 +12,9 @@ its rate (1/s), ``u:<control>`` controls (torques in N m, excitations in [0, 1])
 Loads (:meth:`Problem.add_load`) are generalized forces that are not controls (a crank brake, a
 spring, a constant external force): CasADi expressions of one node's q, v, qdd and t, added to the
 multibody residual ``RNEA - B u - Jphi^T f - tau_muscles - g_loads = 0`` by the transcription.
+A model's contact spheres (``<pinped:contact>``) become such loads, ``contact_<coordinate>``
+(:mod:`pinped.contact`; ``contact=False`` leaves them out). A free final time is
+:mod:`pinped.free_time`; links between nodes (symmetry) are :mod:`pinped.links`.
 """
 from __future__ import annotations
 

@@ -83,6 +83,9 @@ def test_pinped_solve_walking_converges(tmp_path):
     problem = walking.build(nodes=11)
     ix, iy, impulse = _momentum_balance(problem, sol)
     assert abs(iy) < 0.05 * impulse and abs(ix) < 0.05 * impulse, (ix, iy, impulse)
+    r = CliRunner().invoke(main, ["plot", str(out)])  # ground reactions and activations over the gait cycle
+    assert r.exit_code == 0, r.output
+    assert (out / "gait.png").stat().st_size > 10_000 and "activations.png" not in r.output
 
 
 def test_free_final_time_walk_converges():

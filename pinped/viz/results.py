@@ -115,11 +115,16 @@ def plot_results(result_dir, out_dir=None, emg=None, side="r", literature_emg=Tr
     if emg_data is None and literature_emg and sol.muscle_names:
         emg_data = literature_emg_for(sol, side)
     written, notes = [], []
-    if sol.muscle_names:
+    problem = rebuild_problem(sol)
+    walking = problem is not None and getattr(problem.model, "contacts", ()) and "crank" not in sol.coordinate_names
+    if walking and sol.muscle_names:  # a gait: ground reactions and activations over the gait cycle
+        from .gait import gait_figure
+
+        written += figures.save_figure(gait_figure(problem, sol), out / "gait")
+    elif sol.muscle_names:
         written += figures.save_figure(figures.activations_figure(sol, emg_data, side), out / "activations")
     else:
         notes.append("activations: the solution has no muscles")
-    problem = rebuild_problem(sol)
     refs = goal_references(problem, sol) if problem is not None else {}
     series = pedal_angle_series(problem, sol) if problem is not None else {}
     if "crank" in sol.coordinate_names or refs or series:
