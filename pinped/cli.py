@@ -177,8 +177,8 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
                 opts = {"tol": opts.tol, "max_iter": opts.max_iter}
                 if isinstance(guess, Solution):  # a solution of this problem (e.g. the continuation's
                     opts.update(IPOPT_WARM_START)  # last IPOPT step): start IPOPT next to it
-            sol = solve(problem, solver=solver, initial_guess=guess, options=opts,
-                        callback=progress_printer(quiet), should_stop=lambda: intr.hit, nlp=nlp)
+            sol = (entry.solve or solve)(problem, solver=solver, initial_guess=guess, options=opts,
+                                         callback=progress_printer(quiet), should_stop=lambda: intr.hit, nlp=nlp)
     except BaseException:
         if created:  # a run that saved nothing leaves no empty folder behind
             _remove_if_empty(out)
@@ -215,8 +215,10 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
 @click.option("--effort-weighting", type=click.Choice(["none", "force", "volume"]), default=None,
               help="pedaling: weights of the squared excitations (default none)")
 @click.option("--crank-inertia", type=float, default=None, help="pedaling: crank inertia, kg m^2 (default 0.01)")
+@click.option("--free-time", is_flag=True, default=None,
+              help="walking: final time free in [0.4, 0.6] s, the average speed an endpoint row (IPOPT only)")
 def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet,
-              **pedaling_opts):
+              free_time, **pedaling_opts):
     """Solve a ready-made PROBLEM (simple-pedaling, pedaling, walking) and write DIR/summary.json,
     solution.npz, states.sto, controls.sto and CSV copies."""
     from .errors import InputError
@@ -227,9 +229,11 @@ def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_i
     given = {k: v for k, v in pedaling_opts.items() if v is not None}
     if given and problem != "pedaling":
         raise InputError(f"--{next(iter(given)).replace('_', '-')} applies to the pedaling problem only")
+    if free_time and problem != "walking":
+        raise InputError("--free-time applies to the walking problem only")
     newton = NewtonOptions(tol=tol, max_iter=max_iter, linear_solver=linear_solver)
     sol = run_solve(problem, out, solver=solver, quiet=quiet, warm_start=warm_start, newton=newton,
-                    nodes=nodes, quadrature=quadrature, **given)
+                    nodes=nodes, quadrature=quadrature, free_time=free_time, **given)
     sys.exit(0 if sol.converged else 130 if sol.extra.get("status_code") == "interrupted" else 1)
 
 

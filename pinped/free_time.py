@@ -183,24 +183,24 @@ class FreeTimeNLP(NLP):
 
 
 def solve_free_time(problem, lower, upper, average_speed=None, divide_by_displacement=False, time_weight=0.0,
-                    initial_guess=None, options=None, callback=None):
+                    initial_guess=None, options=None, callback=None, should_stop=None, nlp=None):
     """Solve ``problem`` with its duration free in [lower, upper] s with IPOPT (the start value of T is
     ``problem.duration``; ``initial_guess`` a node-major x0 for that grid, default the straight-line
-    guess). Returns the :class:`~pinped.solution.Solution` of the problem at the optimal duration
+    guess; ``nlp`` the problem's Transcription if already built). Returns the
+    :class:`~pinped.solution.Solution` of the problem at the optimal duration
     (``solution.extra['final_time_s']``)."""
     from . import links
-    from .api import package
-    from .guess import repair_closures, straight_line_guess
+    from .api import _initial_x, package
+    from .guess import repair_closures
     from .solvers.ipopt import solve_ipopt
     from .transcription import Transcription
 
     t0 = time.perf_counter()
-    base = links.apply(Transcription(problem))
+    base = links.apply(nlp or Transcription(problem))
     nlp = FreeTimeNLP(base, lower, upper, average_speed, divide_by_displacement, time_weight)
-    x0 = straight_line_guess(problem) if initial_guess is None else np.asarray(initial_guess, float).ravel()
-    x0, _ = repair_closures(problem, x0)
+    x0, _ = repair_closures(problem, _initial_x(problem, base, initial_guess))
     T0 = float(np.clip(problem.duration, lower, upper))
-    res = solve_ipopt(nlp, np.append(x0, T0), options, callback)
+    res = solve_ipopt(nlp, np.append(x0, T0), options, callback, should_stop)
     T = float(res.x[-1])
     # the problem at the optimal duration: the base retimed to T is its transcription
     at_T = dataclasses.replace(problem, duration=T)

@@ -88,14 +88,34 @@ def test_pinped_solve_walking_converges(tmp_path):
     assert (out / "gait.png").stat().st_size > 10_000 and "activations.png" not in r.output
 
 
-def test_free_final_time_walk_converges():
-    """Final time free in [0.4, 0.6] s, the average speed as an endpoint row, the effort divided by
-    the displacement (7 nodes, IPOPT)."""
+def test_free_final_time_walk_converges(tmp_path):
+    """`pinped solve walking --free-time` (7 nodes, IPOPT): final time free in [0.4, 0.6] s, the
+    average speed as an endpoint row, the effort divided by the displacement."""
+    from pinped.cli import _register, main
+    from pinped.solution import Solution
+
     p = walking.build(nodes=7, free_time=True)
-    assert "q:pelvis_tx" not in p.periodic_offsets
-    sol = walking.solve_free(p, initial_guess=walking.guess(p))
-    assert sol.converged, sol.status
-    T = sol.extra["final_time_s"]
-    assert 0.4 - 1e-8 <= T <= 0.6 + 1e-8
-    assert sol.extra["average_speed_m_s"] == pytest.approx(1.2, abs=1e-8)
+    assert "q:pelvis_tx" not in p.periodic_offsets and p.goals[0][1] == 10.0
+    _register()
+    out = tmp_path / "free"
+    r = CliRunner().invoke(main, ["solve", "walking", "--free-time", "--solver", "ipopt", "--nodes", "7",
+                                  "--max-iter", "3000", "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "summary.json").read_text())
+    T = s["final_time_s"]
+    assert s["converged"] and 0.4 - 1e-8 <= T <= 0.6 + 1e-8
+    assert s["average_speed_m_s"] == pytest.approx(1.2, abs=1e-8) and s["step_length_m"] == pytest.approx(1.2 * T)
+    sol = Solution.load(out)
     assert sol.time[-1] == pytest.approx(T) and sol.max_constraint_violation < 1e-8
+
+
+def test_free_time_refusals(tmp_path):
+    import subprocess
+    import sys
+
+    for args, msg in ((["walking", "--free-time", "--nodes", "5"], "only IPOPT solves it"),
+                      (["simple-pedaling", "--free-time"], "--free-time applies to the walking problem only")):
+        r = subprocess.run([sys.executable, "-m", "pinped", "solve", *args, "--out", str(tmp_path / "x")],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not (tmp_path / "x").exists()

@@ -16,6 +16,8 @@ class Entry:
     #: ``make_model``)
     model_parameters: dict = field(default_factory=dict)
     make_model: Callable | None = None  # (**model parameters) -> (Model, URDF text); build(model=...)
+    #: solves the built problem instead of pinped.api.solve, same arguments (e.g. a free final time)
+    solve: Callable | None = None
 
 
 def _simple():

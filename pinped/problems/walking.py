@@ -75,6 +75,8 @@ def build(nodes=21, duration=0.5, speed=1.2, model=None, quadrature=None, free_t
     if not free_time:  # the average speed: the pelvis moves speed * duration
         p.periodic(["q:pelvis_tx"], offsets={"q:pelvis_tx": displacement})
     symmetry_links(p)
+    if free_time:
+        p.__dict__["free_time"] = {"bounds": FINAL_TIME, "speed": float(speed)}  # what solve_free() reads
     return p
 
 
@@ -82,14 +84,19 @@ def build(nodes=21, duration=0.5, speed=1.2, model=None, quadrature=None, free_t
 FINAL_TIME = (0.4, 0.6)
 
 
-def solve_free(problem, speed=1.2, initial_guess=None, options=None, callback=None):
+def solve_free(problem, initial_guess=None, options=None, callback=None, should_stop=None, nlp=None):
     """Solve a ``build(..., free_time=True)`` problem with the final time free in :data:`FINAL_TIME`,
-    the average speed as an endpoint row and the effort divided by the displacement
+    the average speed of ``build`` as an endpoint row and the effort divided by the displacement
     (:func:`pinped.free_time.solve_free_time`, IPOPT)."""
+    from ..errors import ProblemError
     from ..free_time import solve_free_time
 
-    return solve_free_time(problem, *FINAL_TIME, average_speed=("pelvis_tx", speed), divide_by_displacement=True,
-                           initial_guess=initial_guess, options=options, callback=callback)
+    spec = problem.__dict__.get("free_time")
+    if spec is None:
+        raise ProblemError(f"problem '{problem.name}' was not built with free_time=True")
+    return solve_free_time(problem, *spec["bounds"], average_speed=("pelvis_tx", spec["speed"]),
+                           divide_by_displacement=True, initial_guess=initial_guess, options=options,
+                           callback=callback, should_stop=should_stop, nlp=nlp)
 
 
 def guess(problem, speed=1.2, hip=(25.0, 20.0), knee=-15.0, tilt=-15.0, lumbar=10.0, indentation=0.003):
@@ -172,8 +179,24 @@ def summarize(problem, sol) -> dict:
     return out
 
 
+def solve(problem, solver="newton", initial_guess=None, options=None, callback=None, should_stop=None, nlp=None):
+    """:func:`pinped.api.solve`, or for a ``build(..., free_time=True)`` problem :func:`solve_free`
+    (IPOPT only): what ``pinped solve walking [--free-time]`` runs."""
+    if "free_time" not in problem.__dict__:
+        from ..api import solve as api_solve
+
+        return api_solve(problem, solver=solver, initial_guess=initial_guess, options=options, callback=callback,
+                         should_stop=should_stop, nlp=nlp)
+    from ..errors import SolverError
+
+    if solver != "ipopt":
+        raise SolverError("walking with a free final time: only IPOPT solves it so far (--solver ipopt)")
+    return solve_free(problem, initial_guess=initial_guess, options=options, callback=callback,
+                      should_stop=should_stop, nlp=nlp)
+
+
 def entry():
-    """The registry entry of ``pinped solve walking`` (fixed final time, see the module docstring)."""
+    """The registry entry of ``pinped solve walking``."""
     from .registry import Entry
 
-    return Entry(build=build, guess=guess, summarize=summarize)
+    return Entry(build=build, guess=guess, summarize=summarize, solve=solve)
