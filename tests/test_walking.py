@@ -86,6 +86,9 @@ def test_pinped_solve_walking_converges(tmp_path):
     r = CliRunner().invoke(main, ["plot", str(out)])  # ground reactions and activations over the gait cycle
     assert r.exit_code == 0, r.output
     assert (out / "gait.png").stat().st_size > 10_000 and "activations.png" not in r.output
+    r = CliRunner().invoke(main, ["play", str(out), "--html", str(tmp_path / "walk.html")])  # the walk, animated
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "walk.html").stat().st_size > 100_000
 
 
 def test_free_final_time_walk_converges(tmp_path):
