@@ -187,9 +187,11 @@ def run_solve(name, out, solver="newton", quiet=False, warm_start=None, newton=N
 @click.option("--crank-inertia", type=float, default=None, help="pedaling: crank inertia, kg m^2 (default 0.01)")
 @click.option("--knee", type=click.Choice(["gait10dof18musc", "2D_gait"]), default=None,
               help="pedaling: knee geometry of the muscle paths (default gait10dof18musc)")
+@click.option("--free-time", is_flag=True, default=None,
+              help="walking: final time free in [0.4, 0.6] s, the average speed an endpoint row (IPOPT only)")
 def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_iter, warm_start, quiet,
-              **pedaling_opts):
-    """Solve a ready-made PROBLEM (simple-pedaling, pedaling) and write DIR/summary.json,
+              free_time, **pedaling_opts):
+    """Solve a ready-made PROBLEM (simple-pedaling, pedaling, walking) and write DIR/summary.json,
     solution.npz, states.sto, controls.sto and CSV copies."""
     from .errors import InputError
     from .options import check_newton_options
@@ -199,9 +201,11 @@ def solve_cmd(problem, out, nodes, solver, quadrature, linear_solver, tol, max_i
     given = {k: v for k, v in pedaling_opts.items() if v is not None}
     if given and problem != "pedaling":
         raise InputError(f"--{next(iter(given)).replace('_', '-')} applies to the pedaling problem only")
+    if free_time and problem != "walking":
+        raise InputError("--free-time applies to the walking problem only")
     newton = NewtonOptions(tol=tol, max_iter=max_iter, linear_solver=linear_solver)
     sol = run_solve(problem, out, solver=solver, quiet=quiet, warm_start=warm_start, newton=newton,
-                    nodes=nodes, quadrature=quadrature, **given)
+                    nodes=nodes, quadrature=quadrature, free_time=free_time, **given)
     sys.exit(0 if sol.converged else 130 if sol.extra.get("status_code") == "interrupted" else 1)
 
 

@@ -107,10 +107,11 @@ def solver_options(solver, newton=None, guess=None, verbose=False):
 
 
 def solve(run: Run, guess, solver="newton", newton=None, callback=None, should_stop=None, verbose=False):
-    """Stage 3: :func:`pinped.api.solve` of ``run.problem`` from ``guess`` on the run's NLP."""
+    """Stage 3: :func:`pinped.api.solve` (or the entry's own ``solve``, e.g. walking with a free
+    final time) of ``run.problem`` from ``guess`` on the run's NLP."""
     from .api import solve as api_solve
 
-    return api_solve(run.problem, solver=solver, initial_guess=guess,
+    return (run.entry.solve or api_solve)(run.problem, solver=solver, initial_guess=guess,
                      options=solver_options(solver, newton, guess, verbose), callback=callback,
                      should_stop=should_stop, nlp=run.transcription())
 

@@ -12,6 +12,9 @@ its rate (1/s), ``u:<control>`` controls (torques in N m, excitations in [0, 1])
 Loads (:meth:`Problem.add_load`) are generalized forces that are not controls (a crank brake, a
 spring, a constant external force): CasADi expressions of one node's q, v, qdd and t, added to the
 multibody residual ``RNEA - B u - Jphi^T f - tau_muscles - g_loads = 0`` by the transcription.
+A model's contact spheres (``<pinped:contact>``) become such loads, ``contact_<coordinate>``
+(:mod:`pinped.contact`; ``contact=False`` leaves them out). A free final time is
+:mod:`pinped.free_time`; links between nodes (symmetry) are :mod:`pinped.links`.
 """
 from __future__ import annotations
 
@@ -138,6 +141,8 @@ class Problem:
     urdf_damping: bool = True
     #: bound the coordinates by the URDF's <limit> (Model.urdf_limits)
     urdf_limits: bool = False
+    #: apply the model's contact spheres (<pinped:contact>, Model.contacts) as loads (pinped.contact)
+    contact: bool = True
     #: settings of a ready-made problem (e.g. the pedaling problem's
     #: :class:`~pinped.problems.pedaling.PedalingSetup`); None for a problem built by hand
     setup: object = None
@@ -171,6 +176,11 @@ class Problem:
         if self.urdf_limits:
             for c, (lo, hi) in getattr(self.model, "urdf_limits", {}).items():
                 self.bound(f"q:{c}", lo, hi)
+        if self.contact and getattr(self.model, "contacts", ()):
+            from .contact import LOAD_PREFIX, add_contact_loads
+
+            if not any(ld.name.startswith(LOAD_PREFIX) for ld in self.loads):  # dataclasses.replace keeps them
+                add_contact_loads(self)
 
     # --- actuators -------------------------------------------------------------------------
     def add_torque(self, coordinate, lower=-np.inf, upper=np.inf, name=None) -> str:

@@ -19,6 +19,8 @@ class Entry:
     #: (build_options of a saved summary) -> the build options that rebuild the problem it was
     #: solved for (fills in options that older versions did not record, with their defaults then)
     saved_options: Callable | None = None
+    #: solves the built problem instead of pinped.api.solve, same arguments (e.g. a free final time)
+    solve: Callable | None = None
 
 
 def _simple():
@@ -38,7 +40,14 @@ def _pedaling():
                  make_model=bicycle.sweep_model, saved_options=saved_options)
 
 
-PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling}
+def _walking():
+    """Moco's example2DWalking prediction (:mod:`pinped.problems.walking`), its own solve."""
+    from .walking import build, guess, solve, summarize
+
+    return Entry(build=build, guess=guess, summarize=summarize, solve=solve)
+
+
+PROBLEMS = {"simple-pedaling": _simple, "pedaling": _pedaling, "walking": _walking}
 
 
 def get(name) -> Entry:
