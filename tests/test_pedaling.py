@@ -27,10 +27,10 @@ REDUCED = dict(cycles=1, dt=0.04)
 @functools.lru_cache(maxsize=None)
 def reduced():
     """(problem, solution) of the reduced problem, solved with the continuation (cached)."""
-    from pinped.problems.pedaling_continuation import solve_pedaling
+    from pinped import pipeline
 
     p = pedaling.build(**REDUCED)
-    return p, solve_pedaling(p, options=NewtonOptions(verbose=False))
+    return p, pipeline.run("pedaling", problem=p, newton=NewtonOptions(verbose=False))
 
 
 def _csv(tmp_path, text):

@@ -19,8 +19,8 @@ import time
 
 
 def run(args):
+    from pinped import pipeline
     from pinped.problems import pedaling
-    from pinped.problems.pedaling_continuation import solve_pedaling
     from pinped.solvers.newton import NewtonOptions
     from pinped.transcription import Transcription
 
@@ -31,8 +31,8 @@ def run(args):
     nlp = Transcription(problem)
     t_transcribe = time.perf_counter() - ts
     del nlp
-    sol = solve_pedaling(problem, options=NewtonOptions(verbose=False),
-                         solver="ipopt" if args.ipopt else "newton")
+    sol = pipeline.run("pedaling", problem=problem, newton=NewtonOptions(verbose=False),
+                       solver="ipopt" if args.ipopt else "newton")
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return problem, sol, dict(wall_s=wall, cpu_s=cpu, build_s=t_build, transcription_s=t_transcribe)
 
@@ -42,7 +42,7 @@ def main():
     ap.add_argument("--out", default=None, help="write the result folder here and verify it")
     ap.add_argument("--no-profile", action="store_true")
     ap.add_argument("--top", type=int, default=25, help="profile rows (by cumulative time)")
-    ap.add_argument("--ipopt", action="store_true", help="the continuation's steps by IPOPT (the referee)")
+    ap.add_argument("--ipopt", action="store_true", help="the referee path: the continuation's steps and the final solve by IPOPT")
     ap.add_argument("--cycles", type=int, default=2)
     ap.add_argument("--dt", type=float, default=0.01)
     ap.add_argument("--periodic", action="store_true")

@@ -162,19 +162,3 @@ def continuation(problem, solver="newton", progress=None, should_stop=None, resu
         return warm
     # the referee: IPOPT solves the tiled problem with its warm-start settings too
     return step(f"{st.cycles} cycles tiled", "ipopt", problem.nodes, problem, warm, dict(IPOPT_OPTIONS), nlp)
-
-
-def solve_pedaling(problem, options=None, callback=None, solver="newton"):
-    """Continuation (:func:`continuation`) then the final solve of ``problem`` by pinped's Newton
-    method; returns the Solution with the pedaling summary fields in ``extra``, and
-    ``total_wall_time_s`` (continuation and final solve) and ``total_iterations`` (all steps)."""
-    from ..api import solve
-    from .pedaling import summarize
-
-    t0 = time.perf_counter()
-    warm = continuation(problem, solver)
-    sol = solve(problem, initial_guess=warm, options=options, callback=callback)
-    sol.extra.update(summarize(problem, sol))
-    sol.extra["total_wall_time_s"] = time.perf_counter() - t0
-    sol.extra["total_iterations"] = sol.iterations + sum(r["iterations"] for r in problem.setup.continuation)
-    return sol
