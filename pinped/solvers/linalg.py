@@ -126,6 +126,7 @@ class SymmetricSolver:
         self.bandwidth_natural = bandwidth(pattern)
         self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[self.perm][:, self.perm])
         self._qdldl = None
+        self._permuted = None  # (indices, indptr, source) of P K P^T's CSC from U's values
 
     def factor(self, U, regularization=None) -> Factor:
         """Factorize the matrix with upper triangle U (the pattern of every call must be the same);
@@ -156,9 +157,22 @@ class SymmetricSolver:
             raise SingularMatrix("LDL^T: non-finite pivot")
         return self._qdldl.solve, _counts(d)
 
+    def _permute(self, U):
+        """P K P^T (CSC) of the full matrix with upper triangle U. The gather of U's values into it is
+        computed on the first call (U's pattern is the same in every call) and reused."""
+        if self._permuted is None or self._permuted[3] != U.nnz:
+            p = self.perm
+            tag = U.copy()
+            tag.data = np.arange(1, U.nnz + 1, dtype=float)  # U's value positions, + 1 (no zeros)
+            Kt = _full(tag)[p][:, p].tocsc()
+            Kt.sort_indices()
+            self._permuted = (Kt.indices, Kt.indptr, Kt.data.astype(np.int64) - 1, U.nnz)
+        indices, indptr, source, _ = self._permuted
+        return sp.csc_matrix((U.data[source], indices, indptr), shape=U.shape)
+
     def _superlu(self, U):
         p = self.perm
-        Kp = _full(U)[p][:, p].tocsc()
+        Kp = self._permute(U)
         try:
             lu = spla.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         except RuntimeError as e:

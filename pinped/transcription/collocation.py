@@ -121,6 +121,116 @@ class _Batched:
         return self.outputs
 
 
+def node_residual(problem, w, t, symbolic_dynamics=False):
+    """(NodeSymbols, z) of one node (eq. 7's z_a at node a, in the node unknowns w of eq. 5-6, SX
+    (layout.size,)): the multibody residual RNEA(q, v, qdd) - tau (n rows; without
+    ``symbolic_dynamics`` the RNEA term is left out here and added from Pinocchio by the
+    callbacks), the loop closures at position, velocity and acceleration level (3 x n_closure) and
+    the activation dynamics adot - g(u, a) (eq. 27-29, n_muscles); tau: the problem's loads, the
+    torque actuators, the closure forces Jphi^T f and the muscle torques."""
+    model, lay = problem.model, problem.layout
+    q, v, qdd, f = w[lay.q], w[lay.v], w[lay.qdd], w[lay.f]
+    kin = SymbolicKinematics(model, q)
+    node = NodeSymbols(lay, w, t, kin)
+    tau = problem.load_forces(node)  # generalized forces (n,): loads, then torques, closures, muscles
+    for i, tq in enumerate(problem.torques):
+        tau[model.coordinate_index(tq.coordinate)] += w[lay.u_torque][i]
+    rows = []
+    if model.loops:
+        phi = kin.closure()
+        Jphi = ca.jacobian(phi, q)
+        tau += Jphi.T @ f
+        vel = Jphi @ v
+        acc = ca.jtimes(vel, q, v) + Jphi @ qdd
+        rows = [phi, vel, acc]
+    if problem.muscles:
+        from ..muscles.dynamics import activation_rate, muscle_torques
+
+        tau += muscle_torques(model, kin, q, v, w[lay.a])
+        rows.append(w[lay.adot] - activation_rate(model, w[lay.u_muscle], w[lay.a]))
+    if symbolic_dynamics:
+        tau -= symbolic_rnea(model, q, v, qdd)
+    return node, ca.vertcat(-tau, *rows)
+
+
+def node_cost(problem, node, w, p, wq, wf):
+    """(L, goal functions) of one node: the cost term of eq. 8-9, sum over the goals of weight x
+    (wq x integrand + wf x final term); wq the node's quadrature weight (:func:`quadrature_weights`),
+    wf 1 at the last node (the terminal cost phi(Y_N) of eq. 9). The goal functions: (name, weight,
+    CasADi Function (w, p) -> weighted term, mapped over the nodes) for ``goal_values``."""
+    L = ca.SX(0)
+    goal_funs = []
+    for goal, weight in problem.goals:
+        li, lf = goal.integrand(node), goal.final(node)
+        gi = (wq * li if li is not None else 0) + (wf * lf if lf is not None else 0)
+        L += weight * gi
+        goal_funs.append((goal.name, weight, ca.Function(_casadi_name(goal.name), [w, p], [gi]).map(problem.nodes)))
+    return L, goal_funs
+
+
+class LinearRows:
+    """Rows of the linear constraints A x = b, in triplets (``rows``, ``cols``, ``vals``) and ``b``."""
+
+    def __init__(self):
+        self.rows, self.cols, self.vals, self.b = [], [], [], []
+
+    def add(self, terms, rhs):
+        """One row sum_j val_j x[col_j] = rhs; ``terms``: (col, val) pairs."""
+        r = len(self.b)
+        for col, val in terms:
+            self.rows.append(r)
+            self.cols.append(col)
+            self.vals.append(val)
+        self.b.append(rhs)
+
+
+def trapezoid_defects(rows, model, lay, N, h):
+    """The trapezoidal defects of eq. 7 on every interval (the linear part of Z), node-major: for
+    each independent coordinate q_{k+1} - q_k - h/2 (v_k + v_{k+1}) and v_{k+1} - v_k - h/2 (qdd_k +
+    qdd_{k+1}), for each activation a_{k+1} - a_k - h/2 (adot_k + adot_{k+1}); the dependent
+    coordinates follow from the closures at every node."""
+    nw = lay.size
+    for k in range(N - 1):
+        o0, o1 = k * nw, (k + 1) * nw
+        for i in model.independent:
+            iq, iv, ia = lay.q.start + i, lay.v.start + i, lay.qdd.start + i
+            rows.add([(o1 + iq, 1.0), (o0 + iq, -1.0), (o0 + iv, -h / 2), (o1 + iv, -h / 2)], 0.0)
+            rows.add([(o1 + iv, 1.0), (o0 + iv, -1.0), (o0 + ia, -h / 2), (o1 + ia, -h / 2)], 0.0)
+        for j in range(lay.nm):
+            ia, id_ = lay.a.start + j, lay.adot.start + j
+            rows.add([(o1 + ia, 1.0), (o0 + ia, -1.0), (o0 + id_, -h / 2), (o1 + id_, -h / 2)], 0.0)
+
+
+def boundary_conditions(rows, problem, N):
+    """The problem's initial, final and periodicity equalities as rows (on independent coordinates
+    and node variables; ProblemError on a dependent coordinate, which would make the Jacobian rank
+    deficient); returns their names ("initial q:x", "final v:y", "periodic a:z"), one per row."""
+    model, lay = problem.model, problem.layout
+    nw, ind = lay.size, model.independent
+    dep = set(range(model.nq)) - set(ind)
+    dep_names = {f"{kind}:{model.coordinate_names[i]}" for i in dep for kind in ("q", "v", "qdd")}
+
+    def check_cond(name, what):
+        if name in dep_names:
+            raise ProblemError(
+                f"{what} on '{name}': that coordinate is determined by the loop closures; put "
+                f"conditions on the independent coordinates ({', '.join(model.coordinate_names[i] for i in ind)})")
+        return lay.index(name)
+
+    names = []
+    for name, val in problem.initial_values.items():
+        rows.add([(check_cond(name, "initial condition"), 1.0)], val)
+        names.append(f"initial {name}")
+    for name, val in problem.final_values.items():
+        rows.add([((N - 1) * nw + check_cond(name, "final condition"), 1.0)], val)
+        names.append(f"final {name}")
+    for name, off in problem.periodic_offsets.items():
+        j = check_cond(name, "periodicity")
+        rows.add([((N - 1) * nw + j, 1.0), (j, -1.0)], off)
+        names.append(f"periodic {name}")
+    return names
+
+
 class Transcription(NLP):
     """The NLP of a Problem. Build once; evaluate many times (preallocated patterns)."""
 
@@ -158,36 +268,9 @@ class Transcription(NLP):
         wq = ca.SX.sym("wq")  # quadrature weight of the node
         wf = ca.SX.sym("wf")  # 1 at the last node, else 0
         p = ca.vertcat(t, wq, wf)
-        q, v, qdd, f = w[lay.q], w[lay.v], w[lay.qdd], w[lay.f]
-        kin = SymbolicKinematics(model, q)
-        node = NodeSymbols(lay, w, t, kin)
-        tau = problem.load_forces(node)  # generalized forces (n,): loads, then torques, closures, muscles
-        for i, tq in enumerate(problem.torques):
-            tau[model.coordinate_index(tq.coordinate)] += w[lay.u_torque][i]
-        rows = []
-        if model.loops:
-            phi = kin.closure()
-            Jphi = ca.jacobian(phi, q)
-            tau += Jphi.T @ f
-            vel = Jphi @ v
-            acc = ca.jtimes(vel, q, v) + Jphi @ qdd
-            rows = [phi, vel, acc]
-        if problem.muscles:
-            from ..muscles.dynamics import activation_rate, muscle_torques
-
-            tau += muscle_torques(model, kin, q, v, w[lay.a])
-            rows.append(w[lay.adot] - activation_rate(model, w[lay.u_muscle], w[lay.a]))
-        if not self._pin_dynamics:
-            tau -= symbolic_rnea(model, q, v, qdd)
-        c_cas = ca.vertcat(-tau, *rows)
+        node, c_cas = node_residual(problem, w, t, symbolic_dynamics=not self._pin_dynamics)
         self.nc = nc = c_cas.shape[0]
-        L = ca.SX(0)
-        self._goal_funs = []
-        for goal, weight in problem.goals:
-            li, lf = goal.integrand(node), goal.final(node)
-            gi = (wq * li if li is not None else 0) + (wf * lf if lf is not None else 0)
-            L += weight * gi
-            self._goal_funs.append((goal.name, weight, ca.Function(_casadi_name(goal.name), [w, p], [gi]).map(N)))
+        L, self._goal_funs = node_cost(problem, node, w, p, wq, wf)
         lam = ca.SX.sym("lam", nc)
         sigma = ca.SX.sym("sigma")
         Jc = ca.jacobian(c_cas, w)
@@ -241,56 +324,18 @@ class Transcription(NLP):
         bhr, bhc = ph.arrays()
         self._nnzJ_block, self._nnzH_block = len(bjr), len(bhr)
 
-        # ---- linear constraints A x = b ------------------------------------------------------
-        A_rows, A_cols, A_vals, b = [], [], [], []
-
-        def eq(terms, rhs):
-            r = len(b)
-            for col, val in terms:
-                A_rows.append(r)
-                A_cols.append(col)
-                A_vals.append(val)
-            b.append(rhs)
-
-        ind = model.independent
-        dep = set(range(n)) - set(ind)
-        for k in range(N - 1):
-            o0, o1 = k * nw, (k + 1) * nw
-            for i in ind:
-                iq, iv, ia = lay.q.start + i, lay.v.start + i, lay.qdd.start + i
-                eq([(o1 + iq, 1.0), (o0 + iq, -1.0), (o0 + iv, -h / 2), (o1 + iv, -h / 2)], 0.0)
-                eq([(o1 + iv, 1.0), (o0 + iv, -1.0), (o0 + ia, -h / 2), (o1 + ia, -h / 2)], 0.0)
-            for j in range(lay.nm):
-                ia, id_ = lay.a.start + j, lay.adot.start + j
-                eq([(o1 + ia, 1.0), (o0 + ia, -1.0), (o0 + id_, -h / 2), (o1 + id_, -h / 2)], 0.0)
-        self.n_defects = len(b)
-        dep_names = {f"{kind}:{model.coordinate_names[i]}" for i in dep for kind in ("q", "v", "qdd")}
-
-        def check_cond(name, what):
-            if name in dep_names:
-                raise ProblemError(
-                    f"{what} on '{name}': that coordinate is determined by the loop closures; put "
-                    f"conditions on the independent coordinates ({', '.join(model.coordinate_names[i] for i in ind)})")
-            return lay.index(name)
-
-        self.boundary_names = []  # "initial q:x", "final v:y", "periodic a:z": one per boundary row
-        for name, val in problem.initial_values.items():
-            eq([(check_cond(name, "initial condition"), 1.0)], val)
-            self.boundary_names.append(f"initial {name}")
-        for name, val in problem.final_values.items():
-            eq([((N - 1) * nw + check_cond(name, "final condition"), 1.0)], val)
-            self.boundary_names.append(f"final {name}")
-        for name, off in problem.periodic_offsets.items():
-            j = check_cond(name, "periodicity")
-            eq([((N - 1) * nw + j, 1.0), (j, -1.0)], off)
-            self.boundary_names.append(f"periodic {name}")
-        self.A = sp.csr_matrix((A_vals, (A_rows, A_cols)), shape=(len(b), N * nw))
-        self.b = np.array(b)
+        # ---- linear constraints A x = b: the defects (eq. 7), then the boundary conditions ----------
+        rows = LinearRows()
+        trapezoid_defects(rows, model, lay, N, h)
+        self.n_defects = len(rows.b)
+        self.boundary_names = boundary_conditions(rows, problem, N)
+        self.A = sp.csr_matrix((rows.vals, (rows.rows, rows.cols)), shape=(len(rows.b), N * nw))
+        self.b = np.array(rows.b)
 
         # ---- global NLP description ----------------------------------------------------------
         self.n = N * nw
         self.m_nodes = N * nc
-        self.m = self.m_nodes + len(b)
+        self.m = self.m_nodes + len(self.b)
         lo, hi = problem.variable_bounds()
         self.x_lb = np.tile(lo, N)
         self.x_ub = np.tile(hi, N)
