@@ -248,7 +248,7 @@ def test_method_page_names_functions_that_exist():
     import re
 
     rows = re.findall(r"^\| eq\. ([\d-]+) \|.*\| `pinped/([\w/]+)\.py` `([\w.]+)`", METHOD.read_text(), re.M)
-    assert {"5-13", "7", "9", "10", "14-16", "17", "25", "26", "27-29", "30"} <= {r[0] for r in rows}
+    assert {"5-6", "7", "8", "9", "10", "11-13", "14-16", "17", "25", "26", "27-29", "30"} <= {r[0] for r in rows}
     for _, path, name in rows:
         obj = importlib.import_module("pinped." + path.replace("/", "."))
         for part in name.split("."):

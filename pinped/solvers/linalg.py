@@ -168,7 +168,10 @@ class SymmetricSolver:
             Kt.sort_indices()
             self._permuted = (Kt.indices, Kt.indptr, Kt.data.astype(np.int64) - 1, U.nnz)
         indices, indptr, source, _ = self._permuted
-        return sp.csc_matrix((U.data[source], indices, indptr), shape=U.shape)
+        K = sp.csc_matrix((U.data[source], indices.copy(), indptr.copy()), shape=U.shape)
+        K.eliminate_zeros()  # as the sum U + U^T does (SuperLU then sees a zero diagonal as missing);
+        # in place, hence the copies of the cached pattern
+        return K
 
     def _superlu(self, U):
         p = self.perm
