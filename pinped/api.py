@@ -107,14 +107,17 @@ def package(problem, nlp, res, solver, wall, t_setup=0.0) -> Solution:
 
 
 def convergence_order(history, start=1e-1, resolve=1e-7):
-    """Order estimates log(|E_k+1| / |E_k|) / log(|E_k| / |E_k-1|) of the last (up to 3) steps with
-    ``resolve`` <= |E_k| <= ``start`` that follow a decrease; None if there is no such step. The
-    estimate does not depend on the units of E (|E_k+1| = C |E_k|^2 reads 2 for any C; the simpler
-    log|E_k+1| / log|E_k| reads 2 only for C = 1). A step from |E_k| < ``resolve`` = 1e-7 (the
-    square root of the ~1e-14 rounding floor of |E|) cannot show order 2, since |E_k|^2 is below
-    rounding, and is left out; a counted step that lands on the rounding floor (an exact last step,
-    as on a QP) gives a lower bound of its order."""
+    """Order estimates log(|E_k+1| / |E_k|) / log(|E_k| / |E_k-1|) of the last (up to 3) steps of the
+    terminal phase (the final run of decreasing |E|) with ``resolve`` <= |E_k| <= ``start``; None if
+    there is no such step. The estimate does not depend on the units of E (|E_k+1| = C |E_k|^2 reads
+    2 for any C; the simpler log|E_k+1| / log|E_k| reads 2 only for C = 1). A step from |E_k| <
+    ``resolve`` = 1e-7 (the square root of the ~1e-14 rounding floor of |E|) cannot show order 2,
+    since |E_k|^2 is below rounding, and is left out; a counted step that lands on the rounding floor
+    (an exact last step, as on a QP) gives a lower bound of its order."""
     e = [float(v) for v in history]
-    orders = [float(np.log(e[k + 1] / e[k]) / np.log(e[k] / e[k - 1])) for k in range(1, len(e) - 1)
-              if resolve <= e[k] <= start and e[k + 1] > 0 and e[k] < e[k - 1]]
+    first = len(e) - 1
+    while first > 0 and 0 < e[first] < e[first - 1]:
+        first -= 1
+    orders = [float(np.log(e[k + 1] / e[k]) / np.log(e[k] / e[k - 1])) for k in range(first + 1, len(e) - 1)
+              if resolve <= e[k] <= start]
     return orders[-3:] if orders else None

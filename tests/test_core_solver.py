@@ -113,6 +113,8 @@ def test_convergence_order_measure():
     assert qp[-1] > 8 and min(qp) < 1.0
     assert convergence_order([1e-2, 1e-3, 1e-5, 1e-6, 1e-14]) == pytest.approx([2.0, 0.5, 8.0], rel=1e-12)
     assert convergence_order([1e-2, 1e-3, 1e-5, 1e-8, 1e-14]) == pytest.approx([2.0, 1.5], rel=1e-12)  # from 1e-8: left out
+    # only the terminal phase, the final run of decreasing |E|: the rise to 1e-2 starts it
+    assert convergence_order([1e-2, 1e-3, 1e-2, 1e-3, 1e-5, 1e-9]) == pytest.approx([2.0, 2.0], rel=1e-12)
     assert convergence_order([1e-8, 1e-14]) is None and convergence_order([1.0, 0.5]) is None
 
 
