@@ -138,5 +138,6 @@ def test_cli_writes_the_csv(tmp_path):
     assert len(rows) == len(R.GUESSES) * len(R.SOLVERS)
     assert all(r["converged"] == "True" and r["same_optimum"] == "True" for r in rows)
     assert "median iter" in res.output and "pinped-none" in res.output
+    assert "total wall time" in res.output.strip().splitlines()[-1]
     bad = CliRunner().invoke(app(), ["bench", "robustness", "--out", str(tmp_path), "--problems", "nope"])
     assert isinstance(bad.exception, InputError) and "unknown problem(s) nope" in str(bad.exception)

@@ -1,5 +1,6 @@
 """``pinped bench robustness``: the convergence suite (:mod:`pinped.bench.robustness`)."""
 import os
+import time
 
 import click
 
@@ -27,6 +28,7 @@ def robustness_cmd(out, quick, problem_names, max_time):
     cap = max_time if max_time is not None else (QUICK_CAP_S if quick else FULL_CAP_S)
     if not cap > 0:
         raise InputError(f"--max-time {cap}: need a positive number of seconds")
+    t0 = time.perf_counter()
     click.echo(f"caps per run (every solver): {MAX_ITER} iterations, wall time {cap:g} s")
     rows, notes = [], {}
 
@@ -47,4 +49,4 @@ def robustness_cmd(out, quick, problem_names, max_time):
         "perturbation_seed": PERTURBATION_SEED, "quick": bool(quick)})
     click.echo(table_text(rows))
     click.echo(summary_text(rows))
-    click.echo(f"results in {out}/ (robustness.csv, summary.json)")
+    click.echo(f"results in {out}/ (robustness.csv, summary.json); total wall time {time.perf_counter() - t0:.1f} s")
