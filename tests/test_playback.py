@@ -231,8 +231,10 @@ def test_standalone_html_plays_in_headless_chromium(bicycle, tmp_path):
             (_static_page(pb, 7, ["model", "muscles", "pedals", "bike", "hud"], tmp_path / "blank.html"), 500)]
     jobs += [(_static_page(pb, 7, paths, tmp_path / f"hide{j}.html"), 500) for j, paths in enumerate(ELEMENTS.values())]
     shots, logs = [], []
-    for b in range(0, len(jobs), 4):  # 4 Chromium processes at a time
-        s, lg = _screenshots(exe, jobs[b:b + 4], tmp_path / f"batch{b}")
+    # 2 Chromium processes at a time, one a core: with 4 on the 2-core machine under other load, the
+    # readout once did not change between the two animated screenshots (the rest of the scene did)
+    for b in range(0, len(jobs), 2):
+        s, lg = _screenshots(exe, jobs[b:b + 2], tmp_path / f"batch{b}")
         shots += s
         logs += lg
     assert logs == [[]] * len(jobs), logs  # no JavaScript error or warning of any page
