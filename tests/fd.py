@@ -35,3 +35,21 @@ def assert_matches_fd(analytic, fun, x, h=1e-6, integrate=None, tol=None, what="
     err = float(np.max(np.abs(A - F), initial=0.0))
     assert err <= tol, f"{what}: max |analytic - FD| = {err:.3e} > tol {tol:.3e}"
     return err
+
+
+def assert_nlp_derivatives_match_fd(nlp, x, lam, sigma=0.7, h_jac=1e-6, h_hess=1e-5, what="NLP"):
+    """The NLP's constraint Jacobian and the Hessian of its Lagrangian sigma f + lam.c (lower
+    triangle, mirrored) at x against central differences of its constraints and of the Lagrangian's
+    gradient."""
+    import scipy.sparse as sp
+
+    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
+    assert_matches_fd(J, nlp.constraints, x, h=h_jac, what=f"constraint Jacobian, {what}")
+    H = sp.coo_matrix((nlp.hessian(x, lam, sigma), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
+    H = H + np.tril(H, -1).T
+
+    def grad_lag(z):
+        Jz = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
+        return sigma * nlp.gradient(z) + Jz.T @ lam
+
+    assert_matches_fd(H, grad_lag, x, h=h_hess, what=f"Hessian of the Lagrangian, {what}")

@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import scipy.sparse as sp
 from click.testing import CliRunner
 
-from fd import assert_matches_fd
+from fd import assert_nlp_derivatives_match_fd
 from pinped.goals import Effort
 from pinped.model import load_model
 from pinped.model.kinematics import closure_function, solve_closure
@@ -291,14 +290,4 @@ def test_transcription_with_muscles_matches_fd(model):
     nlp = Transcription(p)
     rng = np.random.default_rng(12)
     x = _random_point(nlp, model, rng)
-    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
-    assert_matches_fd(J, nlp.constraints, x, what="constraint Jacobian with muscles")
-    lam = rng.standard_normal(nlp.m)
-    H = sp.coo_matrix((nlp.hessian(x, lam, 0.7), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
-    H = H + np.tril(H, -1).T
-
-    def grad_lag(z):
-        Jz = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
-        return 0.7 * nlp.gradient(z) + Jz.T @ lam
-
-    assert_matches_fd(H, grad_lag, x, h=1e-5, what="Hessian of the Lagrangian with muscles")
+    assert_nlp_derivatives_match_fd(nlp, x, rng.standard_normal(nlp.m), what="with muscles")

@@ -9,9 +9,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import scipy.sparse as sp
 
-from fd import assert_matches_fd
+from fd import assert_matches_fd, assert_nlp_derivatives_match_fd
 from pinped.model.contact import contact_function, smooth_min1
 from pinped.errors import ModelError
 from pinped.goals import Effort
@@ -117,17 +116,7 @@ def test_transcription_with_contact_matches_fd():
     x = W.ravel()
     c = nlp.constraints(x)
     assert np.all(np.isfinite(c))
-    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
-    assert_matches_fd(J, nlp.constraints, x, h=1e-6, what="constraint Jacobian with contact")
-    lam = rng.standard_normal(nlp.m)
-    H = sp.coo_matrix((nlp.hessian(x, lam, 0.7), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
-    H = H + np.tril(H, -1).T
-
-    def grad_lag(z):
-        Jz = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
-        return 0.7 * nlp.gradient(z) + Jz.T @ lam
-
-    assert_matches_fd(H, grad_lag, x, h=1e-5, what="Hessian of the Lagrangian with contact")
+    assert_nlp_derivatives_match_fd(nlp, x, rng.standard_normal(nlp.m), what="with contact")
 
 
 # ---- the problem's loads ------------------------------------------------------------------------------

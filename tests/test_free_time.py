@@ -2,9 +2,8 @@
 minimum-time problem with a known optimum, and the refusals."""
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
-from fd import assert_matches_fd
+from fd import assert_matches_fd, assert_nlp_derivatives_match_fd
 from pinped import goals, links
 from pinped.errors import ProblemError
 from pinped.free_time import FreeTimeNLP, solve_free_time
@@ -46,18 +45,8 @@ def test_average_speed_row_and_division_by_displacement_match_fd(di_model):
     assert (nlp.n, nlp.m) == (base.n + 1, base.m + 1)
     rng = np.random.default_rng(7)
     x = np.append(rng.uniform(-1, 1, base.n), 0.73)
-    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
-    assert_matches_fd(J, nlp.constraints, x, what="free-time constraint Jacobian")
     assert_matches_fd(nlp.gradient(x), nlp.objective, x, what="free-time gradient")
-    lam = rng.standard_normal(nlp.m)
-    H = sp.coo_matrix((nlp.hessian(x, lam, 0.7), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
-    H = H + np.tril(H, -1).T
-
-    def grad_lag(z):
-        Jz = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
-        return 0.7 * nlp.gradient(z) + Jz.T @ lam
-
-    assert_matches_fd(H, grad_lag, x, h=1e-5, what="free-time Hessian of the Lagrangian")
+    assert_nlp_derivatives_match_fd(nlp, x, rng.standard_normal(nlp.m), what="free time")
     # at T = T0 the wrapped NLP is the transcription plus the speed row and the time term
     x0 = np.append(x[:-1], 0.6)
     np.testing.assert_allclose(nlp.constraints(x0)[: base.m], base.constraints(x0[:-1]), rtol=0, atol=1e-12)

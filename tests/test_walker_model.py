@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import scipy.sparse as sp
 from click.testing import CliRunner
 
-from fd import assert_matches_fd
+from fd import assert_nlp_derivatives_match_fd
 from pinped.goals import Effort
 from pinped.model import load_model
 from pinped.muscles.spec import FixedPoint
@@ -149,15 +148,5 @@ def test_transcription_with_muscles_and_contact_matches_fd(model):
     x = W.ravel()
     g = np.asarray(p.load_function()(W[0], 0.0)).ravel()
     assert g[model.coordinate_index("pelvis_ty")] > 50  # the floor pushes
-    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).toarray()
-    assert_matches_fd(J, nlp.constraints, x, what="constraint Jacobian with muscles and contact")
-    lam = rng.standard_normal(nlp.m)
-    H = sp.coo_matrix((nlp.hessian(x, lam, 0.7), (nlp.hess_rows, nlp.hess_cols)), shape=(nlp.n, nlp.n)).toarray()
-    H = H + np.tril(H, -1).T
-
-    def grad_lag(z):
-        Jz = sp.coo_matrix((nlp.jacobian(z), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n))
-        return 0.7 * nlp.gradient(z) + Jz.T @ lam
-
     # contact curvature has a length scale of 1/hertz_smoothing = 3 mm: a smaller step than the bicycle test
-    assert_matches_fd(H, grad_lag, x, h=1e-6, what="Hessian of the Lagrangian with muscles and contact")
+    assert_nlp_derivatives_match_fd(nlp, x, rng.standard_normal(nlp.m), h_hess=1e-6, what="with muscles and contact")
