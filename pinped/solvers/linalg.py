@@ -77,14 +77,13 @@ class Factor:
     """A factorized Newton matrix: ``solve(r)`` -> d with K d = r, and ``inertia`` (positive,
     negative, zero) pivot counts. ``regularization`` (diagonal, or None): the part of the factorized
     matrix's diagonal that only makes the factorization exist; ``solve`` then refines d against the
-    matrix without it (two passes), so that d solves the unregularized system wherever that one is
-    nonsingular; ``refinements`` counts the passes of all solves."""
+    matrix without it (iterative refinement), so that d solves the unregularized system wherever
+    that one is nonsingular."""
 
     def __init__(self, U, solve_raw, inertia, regularization=None):
         self._U, self._solve, self.inertia = U, solve_raw, inertia
         self.regularization = regularization
         self._diag = U.diagonal()
-        self.refinements = 0
 
     def _residual(self, r, d):
         U, reg = self._U, self.regularization
@@ -101,7 +100,6 @@ class Factor:
             d_new = d + self._solve(res)
             res_new = self._residual(r, d_new)
             size_new = np.max(np.abs(res_new), initial=0.0)
-            self.refinements += 1
             if not size_new < size:  # no longer falling: keep the better one
                 break
             d, res, size = d_new, res_new, size_new
@@ -126,7 +124,7 @@ class SymmetricSolver:
         self.bandwidth_natural = bandwidth(pattern)
         self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[self.perm][:, self.perm])
         self._qdldl = None
-        self._permuted = None  # (indices, indptr, source) of P K P^T's CSC from U's values
+        self._permuted = None  # (indices, indptr, source, U.nnz): P K P^T's CSC gathered from U's values
 
     def factor(self, U, regularization=None) -> Factor:
         """Factorize the matrix with upper triangle U (the pattern of every call must be the same);

@@ -97,9 +97,9 @@ class NewtonOptions:
     armijo: sufficient-decrease constant; min_step: smallest step of the line search.
     check_inertia: at convergence, check that the Newton matrix has the inertia of a minimum.
     verbose: log every iteration at INFO level (logger ``pinped.solvers.newton``).
-    scaling: with the filter globalization, iterate on the NLP in units of each variable's typical magnitude at x0
-    (``nlp.variable_scale(x0)``, :mod:`pinped.solvers.scaling`); the history's |E|, ``tol``
-    and ``delta`` are then in scaled units (the constraints keep theirs).
+    scaling: with the filter globalization, iterate on the NLP in units of each variable's typical
+    magnitude at x0 (``nlp.variable_scale(x0)``, :mod:`pinped.solvers.scaling`); ``delta`` is then
+    in scaled units, while ``tol`` and the history's |E| stay in the NLP's own.
     """
 
     tol: float = 1e-9
@@ -436,8 +436,8 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         raise ValueError(f"globalization '{o.globalization}': expected 'filter' or 'none'")
     x0 = np.asarray(x0, float)
     lam0 = np.zeros(nlp.m) if lam0 is None else np.asarray(lam0, float)
-    nb = len(nlp.bound_rows()[0])
-    lam_bounds0 = np.zeros(nb) if lam_bounds0 is None else np.asarray(lam_bounds0, float)
+    kb = nlp.bound_rows()[0]  # the variable of each bound row
+    lam_bounds0 = np.zeros(len(kb)) if lam_bounds0 is None else np.asarray(lam_bounds0, float)
     typical = getattr(nlp, "variable_scale", None)
     use = o.scaling and typical and o.globalization != "none"  # the paper's plain iteration: its own units
     scale = np.asarray(typical(x0), float) if use else np.ones(nlp.n)
@@ -445,7 +445,6 @@ def solve_newton(nlp, x0, lam0=None, lam_bounds0=None, options: NewtonOptions | 
         return _solve(nlp, np.concatenate([x0, lam0, lam_bounds0]), o, callback, should_stop)
     scaled = ScaledNLP(nlp, scale)
     # r_u per bound row in scaled units, so that the active set (nu + r_u G < 0) is the unscaled one
-    kb = nlp.bound_rows()[0]
     r_u = o.r_u * scale[kb] ** 2
     units = np.concatenate([1.0 / scale, np.ones(nlp.m), scale[kb]])
     res = _solve(scaled, np.concatenate([x0 / scale, lam0, scaled.bound_multipliers_to_scaled(lam_bounds0)]), o,
