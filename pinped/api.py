@@ -10,7 +10,7 @@ from .errors import ProblemError, SolverError
 from .guess import repair_closures, straight_line_guess
 from .solution import Solution
 from .transcription import Transcription
-from .transcription.refine import refine_multipliers
+from .transcription.refine import consistent_node_rates, refine_multipliers
 from .warmstart import WarmStart
 
 
@@ -65,6 +65,8 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     nlp = links.apply(nlp or Transcription(problem))
     t_setup = time.perf_counter() - t0
     x0, closure_residual = repair_closures(problem, _initial_x(problem, nlp, initial_guess))
+    if isinstance(initial_guess, Solution) and initial_guess.nodes != problem.nodes:
+        x0 = consistent_node_rates(nlp, x0)  # the interpolated accelerations, forces, activation rates
     lam0, lamb0 = _initial_multipliers(nlp, initial_guess)
     if solver == "newton":
         from .solvers.newton import NewtonOptions, solve_newton

@@ -157,6 +157,30 @@ def test_kinematic_guess_is_consistent():
     np.testing.assert_allclose(th, p.setup.omega * p.times, rtol=1e-14)
 
 
+def test_refined_warm_start_solves_the_node_rows_at_the_new_nodes():
+    """A guess interpolated to a finer grid has its accelerations, closure forces and activation
+    rates solved from the node rows (multibody, acceleration closure, activation dynamics) at every
+    node; q, v, a and the excitations stay as interpolated."""
+    from pinped.transcription.refine import consistent_node_rates, refine_primal
+
+    coarse = pedaling.build(**REDUCED)
+    x0 = kinematic_pedaling_guess(coarse)
+    fine = pedaling.build(cycles=1, dt=0.02)
+    nlp = Transcription(fine)
+    lay = fine.layout
+    x = refine_primal(x0.reshape(coarse.nodes, lay.size), fine.duration, lay, fine.nodes).ravel()
+    n, nl = fine.model.nq, fine.model.n_closure
+    rows = np.r_[0:n, n + 2 * nl:nlp.nc]
+    before = np.abs(nlp.constraints(x)[: nlp.m_nodes].reshape(fine.nodes, nlp.nc)[:, rows])
+    assert before[1::2].max() > 1.0  # the new nodes: interpolated rates do not balance
+    y = consistent_node_rates(nlp, x)
+    after = np.abs(nlp.constraints(y)[: nlp.m_nodes].reshape(fine.nodes, nlp.nc)[:, rows])
+    assert after.max() < 1e-8 * max(1.0, before.max())
+    W, V = x.reshape(fine.nodes, -1), y.reshape(fine.nodes, -1)
+    for kept in (lay.q, lay.v, lay.a, lay.u):
+        np.testing.assert_array_equal(V[:, kept], W[:, kept])
+
+
 def test_reduced_solve_meets_the_targets():
     """One cycle at dt = 0.04 s: converged, constraints to 1e-8, cadence and work on target, a
     quadratic finish, and no odd-even oscillation of the excitations."""

@@ -100,3 +100,35 @@ def tile_multipliers(cycle, multi, lam, lam_bounds, cycles):
     grid = _bound_grid(cycle, N0, lam_bounds)
     grid = np.vstack([grid] + [grid[1:]] * (cycles - 1))
     return np.concatenate([node.ravel(), defects.ravel(), boundary]), _bound_rows(multi, grid)
+
+
+def consistent_node_rates(nlp, x):
+    """x (node-major, (nlp.n,)) with, at every node, the unknowns that the node constraints
+    determine -- the accelerations qdd, the closure forces f and the activation rates adot -- solved
+    from the multibody, acceleration-closure and activation rows, q, v, a and the controls kept.
+    Those rows are linear in these unknowns, so one Newton step on them (the NLP's own Jacobian)
+    solves them to rounding. An interpolated warm start leaves them unsolved at the new nodes (qdd,
+    f and adot interpolated linearly: residuals of 10 N m and 10 /s there, where the rest of the
+    KKT residual is 1e-2). Returns x unchanged where that block is singular."""
+    import scipy.sparse.linalg as spla
+
+    lay, N, nc, nw = nlp.layout, nlp.N, nlp.nc, nlp.nw
+    model, n = nlp.model, nlp.n_coord
+    nl = model.n_closure if model.loops else 0
+    rows = np.r_[0:n, n + 2 * nl:nc]  # multibody, acceleration closure, activation rows of a node
+    cols = np.r_[lay.qdd, lay.f, lay.adot]
+    if len(rows) != len(cols):
+        return x
+    R = (np.arange(N)[:, None] * nc + rows).ravel()
+    C = (np.arange(N)[:, None] * nw + cols).ravel()
+    B = nlp.jacobian_matrix(x)[R][:, C].tocsc()
+    with np.errstate(all="ignore"):
+        try:
+            step = spla.spsolve(B, -nlp.constraints(x)[R])
+        except RuntimeError:  # exactly singular
+            return x
+    if not np.all(np.isfinite(step)):
+        return x
+    out = np.array(x, float)
+    out[C] += step
+    return out
