@@ -3,7 +3,8 @@ problem on a different node count (grid refinement), or repeated over several cy
 
 States follow the collocation's own interpolant: q and v (and the activations a) between two nodes
 by the cubic Hermite polynomial through their values and rates (v, qdd; adot), which is what the
-trapezoidal defects integrate; every other node variable (qdd, f, adot, controls) linearly.
+trapezoidal defects integrate; every other node variable (qdd, f, adot, controls) linearly, after
+which :func:`consistent_node_rates` solves qdd, f and adot from the node rows.
 
 Multipliers follow the scaling of the discretized Lagrangian (trapezoidal weights h): the
 multipliers of the node constraints (dynamics, closures, activation dynamics) and of the bounds are
@@ -108,8 +109,8 @@ def consistent_node_rates(nlp, x):
     from the multibody, acceleration-closure and activation rows, q, v, a and the controls kept.
     Those rows are linear in these unknowns, so one Newton step on them (the NLP's own Jacobian)
     solves them to rounding. An interpolated warm start leaves them unsolved at the new nodes (qdd,
-    f and adot interpolated linearly: residuals of 10 N m and 10 /s there, where the rest of the
-    KKT residual is 1e-2). Returns x unchanged where that block is singular."""
+    f and adot interpolated linearly: on pedaling, residuals up to 8 N m and 15 /s there, where the
+    rest of the KKT residual is 1e-2). Returns x unchanged where that block is singular."""
     import scipy.sparse.linalg as spla
 
     lay, N, nc, nw = nlp.layout, nlp.N, nlp.nc, nlp.nw
