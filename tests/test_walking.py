@@ -62,6 +62,26 @@ def _momentum_balance(problem, sol):
     return np.trapezoid(grf[:, 0], t), np.trapezoid(grf[:, 1] - weight, t), weight * t[-1]
 
 
+def test_refined_guess_keeps_its_accelerations_where_contact_would_blow_them_up(monkeypatch):
+    """Refining a walking guess (6 -> 11 nodes): the accelerations the stiff contact rows demand at
+    the interpolated states are far outside the guess's range (~1e3 against ~10 rad/s^2), so those
+    nodes keep their interpolated values; the activation rates are still solved from their rows."""
+    import pinped.transcription.refine as refine
+
+    coarse, fine = walking.build(nodes=6), walking.build(nodes=11)
+    lay, nlp = fine.layout, Transcription(fine)
+    x = refine.refine_primal(walking.guess(coarse).reshape(6, -1), fine.duration, lay, 11).ravel()
+    bound = refine.RATE_RANGE * np.abs(x.reshape(11, -1)[:, lay.qdd]).max()
+    guarded = refine.consistent_node_rates(nlp, x).reshape(11, -1)
+    monkeypatch.setattr(refine, "RATE_RANGE", np.inf)
+    free = refine.consistent_node_rates(nlp, x).reshape(11, -1)
+    assert np.abs(free[:, lay.qdd]).max() > 10 * bound  # what the guard is for
+    assert np.abs(guarded[:, lay.qdd]).max() <= bound
+    n = fine.model.nq
+    act = np.abs(nlp.constraints(guarded.ravel())[: nlp.m_nodes].reshape(11, nlp.nc)[:, n:])
+    assert act.max() < 1e-9
+
+
 def test_pinped_solve_walking_converges(tmp_path):
     """`pinped solve walking` (11 nodes, IPOPT): converged, 1.2 m/s, the feet carry the body
     weight over the half cycle and give no net horizontal impulse, summary figures written."""

@@ -103,6 +103,11 @@ def tile_multipliers(cycle, multi, lam, lam_bounds, cycles):
     return np.concatenate([node.ravel(), defects.ravel(), boundary]), _bound_rows(multi, grid)
 
 
+#: :func:`consistent_node_rates` keeps a node's interpolated values of a kind (qdd, f, adot) where the
+#: solved ones exceed this many times the largest |value| of that kind in the guess
+RATE_RANGE = 2.0
+
+
 def consistent_node_rates(nlp, x):
     """x (node-major, (nlp.n,)) with, at every node, the unknowns that the node constraints
     determine -- the accelerations qdd, the closure forces f and the activation rates adot -- solved
@@ -110,7 +115,8 @@ def consistent_node_rates(nlp, x):
     Those rows are linear in these unknowns, so one Newton step on them (the NLP's own Jacobian)
     solves them to rounding. An interpolated warm start leaves them unsolved at the new nodes (qdd,
     f and adot interpolated linearly: on pedaling, residuals up to 8 N m and 15 /s there, where the
-    rest of the KKT residual is 1e-2). Returns x unchanged where that block is singular."""
+    rest of the KKT residual is 1e-2). Returns x unchanged where that block is singular; a node keeps
+    its interpolated values of a kind where the solved ones leave :data:`RATE_RANGE` (stiff contact)."""
     import scipy.sparse.linalg as spla
 
     lay, N, nc, nw = nlp.layout, nlp.N, nlp.nc, nlp.nw
@@ -132,4 +138,13 @@ def consistent_node_rates(nlp, x):
         return x
     out = np.array(x, float)
     out[C] += step
+    # where the model is stiff (contact), the rows at an interpolated state can demand accelerations
+    # far outside anything the guess has (walking, 21 -> 41 nodes: 9,000 rad/s^2 against 577): such a
+    # node keeps its interpolated values of that kind
+    W, W0 = out.reshape(N, nw), np.asarray(x, float).reshape(N, nw)
+    for kind in (lay.qdd, lay.f, lay.adot):
+        if kind.stop > kind.start:
+            bound = RATE_RANGE * max(1.0, float(np.max(np.abs(W0[:, kind]))))
+            wild = np.any(np.abs(W[:, kind]) > bound, axis=1)
+            W[wild, kind] = W0[wild, kind]
     return out
