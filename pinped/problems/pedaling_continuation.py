@@ -12,7 +12,9 @@ the time step stays <= ``COARSEST_DT``):
    (not ``periodic``) steps 1-3 solve the one-cycle periodic problem on the grid of one cycle;
 4. the warm start of the final solve: the last solution, on the target grid; for several cycles
    that cycle repeated (:func:`tile_cycles`) with its multipliers
-   (:func:`~pinped.transcription.refine.tile_multipliers`).
+   (:func:`~pinped.transcription.refine.tile_multipliers`), made feasible around each junction of two
+   copies (the cycle's excitations, hence its activation rates, are not periodic, so the copies'
+   activation defects disagree there; :func:`~pinped.transcription.refine.restore_feasibility`).
 
 Every step runs pinped's Newton method (``solver="newton"``); ``solver="ipopt"`` runs steps 3, and
 for several cycles the tiled problem, by IPOPT instead (the ``ipopt`` extra), as a referee of the
@@ -34,6 +36,9 @@ IPOPT_OPTIONS = dict(mu_init=1e-4, bound_push=1e-6, bound_frac=1e-6, max_iter=10
 STEP_ITERATIONS = 300
 #: coarsest time step of the grid sequence (s)
 COARSEST_DT = 0.04
+#: the tiled warm start is made feasible on this many nodes either side of each junction of two
+#: cycles (:func:`~pinped.transcription.refine.restore_feasibility`)
+JUNCTION_NODES = 5
 
 
 def activation_model(model, s):
@@ -89,7 +94,7 @@ def continuation(problem, solver="newton", progress=None, should_stop=None, resu
     from ..errors import SolverError
     from ..solvers.newton import NewtonOptions
     from ..transcription import Transcription
-    from ..transcription.refine import tile_multipliers
+    from ..transcription.refine import restore_feasibility, tile_multipliers
     from ..warmstart import WarmStart
     from .pedaling import build
     from .pedaling_guess import kinematic_pedaling_guess
@@ -157,7 +162,11 @@ def continuation(problem, solver="newton", progress=None, should_stop=None, resu
         return sol
     nlp = Transcription(problem)
     lam, lam_b = tile_multipliers(cycle_nlp, nlp, sol.lam, sol.lam_bounds, st.cycles)
-    warm = WarmStart(tile_cycles(sol, problem), lam, lam_b)
+    x = tile_cycles(sol, problem)
+    n_int = sol.nodes - 1
+    for c in range(1, st.cycles):  # where two copies meet, their activation defects disagree
+        x = restore_feasibility(nlp, x, np.arange(c * n_int - JUNCTION_NODES, c * n_int + JUNCTION_NODES + 1))
+    warm = WarmStart(x, lam, lam_b)
     if solver != "ipopt":
         return warm
     # the referee: IPOPT solves the tiled problem with its warm-start settings too

@@ -148,3 +148,31 @@ def consistent_node_rates(nlp, x):
             wild = np.any(np.abs(W[:, kind]) > bound, axis=1)
             W[wild, kind] = W0[wild, kind]
     return out
+
+
+def restore_feasibility(nlp, x, nodes, iterations=6):
+    """x (node-major, (nlp.n,)) with the variables of ``nodes`` moved by Gauss-Newton steps of least
+    norm (in the units of ``nlp.variable_scale(x)``) onto the constraint rows that involve them, the
+    other variables kept: a local feasibility restoration, e.g. where the copies of a tiled cycle meet
+    and their activation defects disagree. Returns the iterate with the smallest violation of those
+    rows (x itself if no step improves it). The block is small (a few nodes: about 1,000 unknowns),
+    so each step is a dense least-squares solve (``numpy.linalg.lstsq``: least norm, and rank
+    deficiency allowed)."""
+    nw = nlp.nw
+    cols = (np.asarray(nodes)[:, None] * nw + np.arange(nw)).ravel()
+    rows = np.unique(nlp.jacobian_matrix(x).tocsc()[:, cols].tocoo().row)
+    scale = nlp.variable_scale(x)[cols]
+    best = np.array(x, float)
+    best_violation = np.max(np.abs(nlp.constraints(best)[rows]), initial=0.0)
+    y = best.copy()
+    for _ in range(iterations):
+        with np.errstate(all="ignore"):
+            c = nlp.constraints(y)[rows]
+            A = nlp.jacobian_matrix(y).tocsr()[rows][:, cols].toarray() * scale
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(A))):
+            break
+        y[cols] += scale * np.linalg.lstsq(A, -c, rcond=None)[0]
+        violation = np.max(np.abs(nlp.constraints(y)[rows]), initial=0.0)
+        if violation < best_violation:
+            best, best_violation = y.copy(), violation
+    return best
