@@ -339,6 +339,34 @@ def test_tiled_cycle_is_continuous_and_advances_the_crank():
     assert grids(201, 2.0) == [51, 101, 201] and grids(101, 1.0) == [26, 51, 101] and grids(26, 1.0) == [26]
 
 
+def test_tiled_cycle_is_made_feasible_at_the_junction():
+    """A periodic cycle's solution repeated over two cycles violates the activation defects where the
+    copies meet (its excitations, hence its activation rates, are not periodic); restore_feasibility
+    meets every row that touches the nodes around the junction and moves no other variable."""
+    import types
+
+    from pinped.problems.pedaling_continuation import tile_cycles
+    from pinped.transcription.refine import restore_feasibility
+
+    from pinped import pipeline
+
+    sol = pipeline.run("pedaling", problem=pedaling.build(periodic=True, cycles=1, dt=0.04))
+    assert sol.converged, sol.status
+    two = pedaling.build(cycles=2, dt=0.04)
+    nlp = Transcription(two)
+    x = tile_cycles(types.SimpleNamespace(x=sol.x, nodes=sol.nodes), two)
+    junction = sol.nodes - 1
+    nodes = np.arange(junction - 3, junction + 4)
+    cols = (nodes[:, None] * nlp.nw + np.arange(nlp.nw)).ravel()
+    rows = np.unique(nlp.jacobian_matrix(x).tocsc()[:, cols].tocoo().row)
+    before = np.abs(nlp.constraints(x)[rows]).max()
+    assert before > 1e-3
+    y = restore_feasibility(nlp, x, nodes)
+    assert np.abs(nlp.constraints(y)[rows]).max() < 1e-9
+    outside = np.setdiff1d(np.arange(nlp.n), cols)
+    np.testing.assert_array_equal(y[outside], x[outside])
+
+
 def test_the_continuation_is_newton_only_and_never_imports_ipopt():
     """Every step of the default continuation is a Newton solve, and IPOPT is not even imported."""
     import subprocess
