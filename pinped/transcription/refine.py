@@ -114,8 +114,8 @@ def consistent_node_rates(nlp, x):
     from the multibody, acceleration-closure and activation rows, q, v, a and the controls kept.
     Those rows are linear in these unknowns, so one Newton step on them (the NLP's own Jacobian)
     solves them to rounding. An interpolated warm start leaves them unsolved at the new nodes (qdd,
-    f and adot interpolated linearly: on pedaling, residuals up to 8 N m and 15 /s there, where the
-    rest of the KKT residual is 1e-2). Returns x unchanged where that block is singular; a node keeps
+    f and adot interpolated linearly: on pedaling, residuals of about 10 N m and 10 /s there, where
+    the rest of the KKT residual is 1e-2). Returns x unchanged where that block is singular; a node keeps
     its interpolated values of a kind where the solved ones leave :data:`RATE_RANGE` (stiff contact)."""
     import scipy.sparse.linalg as spla
 
