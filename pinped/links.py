@@ -52,8 +52,7 @@ def extend_multipliers(nlp, lam, x=None):
         for node, j, _c in terms:
             col = node * nlp.nw + j
             uses[col] = uses.get(col, 0) + 1
-    J = sp.coo_matrix((nlp.jacobian(x), (nlp.jac_rows, nlp.jac_cols)), shape=(nlp.m, nlp.n)).tocsr()
-    grad = nlp.gradient(x) + J.T @ out
+    grad = nlp.gradient(x) + nlp.jacobian_matrix(x).T @ out
     m0 = nlp.m - k
     for i, (terms, _) in enumerate(rows):
         node, j, c = terms[0]

@@ -160,19 +160,23 @@ def restore_feasibility(nlp, x, nodes, iterations=6):
     deficiency allowed)."""
     nw = nlp.nw
     cols = (np.asarray(nodes)[:, None] * nw + np.arange(nw)).ravel()
-    rows = np.unique(nlp.jacobian_matrix(x).tocsc()[:, cols].tocoo().row)
     scale = nlp.variable_scale(x)[cols]
-    best = np.array(x, float)
-    best_violation = np.max(np.abs(nlp.constraints(best)[rows]), initial=0.0)
-    y = best.copy()
-    for _ in range(iterations):
-        with np.errstate(all="ignore"):
-            c = nlp.constraints(y)[rows]
-            A = nlp.jacobian_matrix(y).tocsr()[rows][:, cols].toarray() * scale
+    y = np.array(x, float)
+    J = nlp.jacobian_matrix(y)
+    rows = np.unique(J.tocsc()[:, cols].tocoo().row)
+    c = nlp.constraints(y)[rows]
+    best, best_violation = y.copy(), np.max(np.abs(c), initial=0.0)
+    for i in range(iterations):
+        if i:
+            with np.errstate(all="ignore"):
+                J = nlp.jacobian_matrix(y)
+        A = J.tocsr()[rows][:, cols].toarray() * scale
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(A))):
             break
         y[cols] += scale * np.linalg.lstsq(A, -c, rcond=None)[0]
-        violation = np.max(np.abs(nlp.constraints(y)[rows]), initial=0.0)
+        with np.errstate(all="ignore"):
+            c = nlp.constraints(y)[rows]
+        violation = np.max(np.abs(c), initial=0.0)
         if violation < best_violation:
             best, best_violation = y.copy(), violation
     return best
