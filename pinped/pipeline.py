@@ -85,7 +85,7 @@ def initial_guess(run: Run, solver="newton", checkpoint=None, should_stop=None):
     elif checkpoint is not None and "continuation_checkpoint" not in checkpoint.extra:
         guess = checkpoint
     else:
-        guess = entry.guess(problem, solver, should_stop=should_stop, resume=checkpoint)
+        guess = entry.guess(problem, solver, should_stop=should_stop, resume=checkpoint, nlp=run.transcription())
     run.guess_time_s = time.perf_counter() - run.t0
     return guess
 

@@ -231,3 +231,29 @@ def test_watchdog_leaves_the_short_step_trap(monkeypatch):
     monkeypatch.setattr(newton, "WATCHDOG_TRIGGER", 10 ** 9)
     without = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=150))
     assert not without.converged and without.residual_history[-1] > 1.0
+
+
+def test_a_singular_unshifted_matrix_is_not_factorized_again(monkeypatch):
+    """A primal block whose unshifted Newton matrix is singular (simulated: every factorization
+    without a curvature shift fails, as pedaling's does at 101 and 201 nodes): after the first local
+    step whose unshifted trial failed, later local steps start shifted instead of repeating the
+    failing factorization; the run still converges to the circle's minimum."""
+    from pinped.solvers import newton
+    from pinped.solvers.linalg import SingularMatrix
+
+    real = newton._Run.factor
+    unshifted = []
+
+    def degenerate(run, hv, st, mu, delta, numerical_delta=0.0):
+        if numerical_delta:  # the trial with only the tiny shift
+            unshifted.append(st.local)
+            raise SingularMatrix("simulated zero pivot")
+        return real(run, hv, st, mu, delta, numerical_delta)
+
+    monkeypatch.setattr(newton._Run, "factor", degenerate)
+    res = solve_newton(Circle(), np.array([0.5, -2.0]), options=QUIET)
+    assert res.converged, res.status
+    np.testing.assert_allclose(res.x, [-1.0, -1.0], atol=1e-9)
+    local_steps = sum(h["step"] == 1.0 for h in res.history[1:])
+    assert local_steps >= 4
+    assert unshifted == [False, True]  # the first step's trial and one local step's, no more

@@ -82,14 +82,15 @@ class ContinuationInterrupted(Exception):
         self.solution, self.step = solution, step
 
 
-def continuation(problem, solver="newton", progress=None, should_stop=None, resume=None):
+def continuation(problem, solver="newton", progress=None, should_stop=None, resume=None, nlp=None):
     """Run steps 1-3 for ``problem`` (built by :func:`pinped.problems.pedaling.build`) and return
     the warm start of the final solve (:class:`~pinped.warmstart.WarmStart`, step 4). The steps are
     recorded in ``problem.setup.continuation`` (step, solver, nodes, converged, iterations, wall
     time, status). ``progress(record)``: called after each step. Raises SolverError when a step
     does not converge (its status says why), :class:`ContinuationInterrupted` when ``should_stop()``
     ends one. ``resume``: the Solution of a finished step (a checkpoint): the steps up to its grid are
-    skipped."""
+    skipped. ``nlp``: the NLP of ``problem`` when the caller has built it (the tiled warm start is
+    made on it), else it is built here."""
     from ..api import solve
     from ..errors import SolverError
     from ..solvers.newton import NewtonOptions
@@ -160,7 +161,7 @@ def continuation(problem, solver="newton", progress=None, should_stop=None, resu
                    dict(IPOPT_OPTIONS) if solver == "ipopt" else newton, cycle_nlp)
     if not tile:
         return sol
-    nlp = Transcription(problem)
+    nlp = nlp or Transcription(problem)
     lam, lam_b = tile_multipliers(cycle_nlp, nlp, sol.lam, sol.lam_bounds, st.cycles)
     x = tile_cycles(sol, problem)
     n_int = sol.nodes - 1

@@ -9,7 +9,7 @@ from typing import Callable
 @dataclass
 class Entry:
     build: Callable  # (**options) -> Problem
-    guess: Callable  # (problem) -> x0, or (problem, solver) -> warm start when ``guess_by_solver``
+    guess: Callable  # (problem) -> x0, or (problem, solver, should_stop=, resume=, nlp=) -> warm start when ``guess_by_solver``
     summarize: Callable | None = None  # (problem, solution) -> dict of extra summary fields
     guess_by_solver: bool = False  # the guess runs a solver (a continuation): the solve's own
     #: model parameters a sweep may set besides the build options, with their defaults (passed to
