@@ -233,11 +233,13 @@ def test_watchdog_leaves_the_short_step_trap(monkeypatch):
     assert not without.converged and without.residual_history[-1] > 1.0
 
 
-def test_a_singular_unshifted_matrix_is_not_factorized_again(monkeypatch):
+@pytest.mark.parametrize("how", ["breakdown", "zero pivots"])
+def test_a_singular_unshifted_matrix_is_not_factorized_again(monkeypatch, how):
     """A primal block whose unshifted Newton matrix is singular (simulated: every factorization
-    without a curvature shift fails, as pedaling's does at 101 and 201 nodes): after the first local
-    step whose unshifted trial failed, later local steps start shifted instead of repeating the
-    failing factorization; the run still converges to the circle's minimum."""
+    without a curvature shift breaks down, as SuperLU's does on pedaling at 101 and 201 nodes, or
+    reports zero pivots, as QDLDL's does at 26 and 51): after the first local step whose unshifted
+    trial failed, later local steps start shifted instead of repeating the failing factorization;
+    the run still converges to the circle's minimum."""
     from pinped.solvers import newton
     from pinped.solvers.linalg import SingularMatrix
 
@@ -245,10 +247,14 @@ def test_a_singular_unshifted_matrix_is_not_factorized_again(monkeypatch):
     unshifted = []
 
     def degenerate(run, hv, st, mu, delta, numerical_delta=0.0):
+        F = real(run, hv, st, mu, delta, numerical_delta)
         if numerical_delta:  # the trial with only the tiny shift
             unshifted.append(st.local)
-            raise SingularMatrix("simulated zero pivot")
-        return real(run, hv, st, mu, delta, numerical_delta)
+            if how == "breakdown":
+                raise SingularMatrix("simulated zero pivot")
+            pos, neg, _ = F.inertia
+            F.inertia = (pos - 1, neg, 1)
+        return F
 
     monkeypatch.setattr(newton._Run, "factor", degenerate)
     res = solve_newton(Circle(), np.array([0.5, -2.0]), options=QUIET)

@@ -16,11 +16,12 @@ Each iteration (:func:`solve_newton`):
    the first time, min(``delta_init``, |E|_inf), a Levenberg-Marquardt shift near a solution, grown
    x100); one factorization a trial. A step after a shifted one starts its trials from a third of
    that shift, except in the local phase (the last step was a full step that halved |E|_inf), which
-   starts unshifted, as IPOPT always does, until an unshifted matrix of a local step has been
-   singular: the run then takes the primal block as degenerate (as IPOPT's perturbation handler
-   does) and later local steps start from the shift that followed that failure, min(a third of the
-   last shift, |E|_inf), saving the factorization that would fail again. A step shorter than :data:`SHORT_STEP` is tried once more
-   with a 100 x larger shift, and the longer of the two is kept.
+   starts unshifted, as IPOPT always does, until the unshifted matrix of a local step has been
+   singular (zero pivots, or a factorization that broke down on one): the run then takes its
+   primal block as degenerate (as IPOPT's perturbation handler does) and later local steps start
+   from the shift that followed that failure, min(a third of the last shift, |E|_inf), instead of
+   repeating the factorization that fails. A step shorter than :data:`SHORT_STEP` is tried once
+   more with a 100 x larger shift, and the longer of the two is kept.
 2. *Filter line search* (Waechter & Biegler 2006, sec. 2.3) on the pair (theta, f), theta the
    constraint violation |c|_1 + |min(0, G)|_1: a trial point is accepted when it reduces theta or
    f enough against the current point, is not dominated by the filter and its theta is below
@@ -277,7 +278,8 @@ def _direction(run, st, hv, delta_min=0.0):
     first_shift = min(o.delta_init * scale, max(st.e_scaled, 100 * tiny))
     # after a shifted step, start from a third of it (IPOPT starts from 0 every time: each trial
     # costs a factorization); a local step (the last full step halved |E|) starts unshifted, unless
-    # the run found the unshifted matrix of a local step singular (module docstring, 1)
+    # the run found the unshifted matrix of a local step singular or with zero pivots (module
+    # docstring, 1)
     local_shift = min(st.delta_last / 3.0, first_shift) if run.degenerate else 0.0
     delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else local_shift, tiny, delta_min)
     while True:
@@ -286,9 +288,10 @@ def _direction(run, st, hv, delta_min=0.0):
             if F.inertia == want or (o.globalization == "none" and F.inertia[2] == 0):
                 return F, run.solve(F, -st.E), delta, tiny
             why = f"inertia {F.inertia}, not {want}"
+            singular = F.inertia[2] > 0  # zero pivots
         except SingularMatrix as err:
-            why = err
-            run.degenerate |= st.local and st.delta_last > 0 and delta <= tiny
+            why, singular = err, True
+        run.degenerate |= singular and st.local and st.delta_last > 0 and delta <= tiny
         if o.globalization == "none":
             raise SingularMatrix(why)
         if delta < min(st.delta_last / 3.0, first_shift):  # a local step's unshifted trial failed:
