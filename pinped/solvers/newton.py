@@ -19,9 +19,11 @@ Each iteration (:func:`solve_newton`):
    starts unshifted, as IPOPT always does, until the unshifted matrix of a local step has been
    singular (zero pivots, or a factorization that broke down on one): the run then takes its
    primal block as degenerate (as IPOPT's perturbation handler does) and later local steps start
-   from the shift that followed that failure, min(a third of the last shift, |E|_inf), instead of
-   repeating the factorization that fails. A step shorter than :data:`SHORT_STEP` is tried once
-   more with a 100 x larger shift, and the longer of the two is kept.
+   from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
+   max(|E|_inf^2, :data:`LM_FLOOR`) (|E|^2 keeps the rate quadratic where the reduced Hessian is
+   nearly singular; Yamashita & Fukushima 2001), instead of repeating the factorization that
+   fails. A step shorter than :data:`SHORT_STEP` is tried once more with a 100 x larger shift, and
+   the longer of the two is kept.
 2. *Filter line search* (Waechter & Biegler 2006, sec. 2.3) on the pair (theta, f), theta the
    constraint violation |c|_1 + |min(0, G)|_1: a trial point is accepted when it reduces theta or
    f enough against the current point, is not dominated by the filter and its theta is below
@@ -69,6 +71,11 @@ DELTA_FLOOR = 1e-8
 #: solution: the factorization fails at 0 and works from 1e-16 up, and the reduced Hessian's
 #: smallest eigenvalue is 6e-8, so this shift perturbs the Newton step by a relative 1e-7 there
 DELTA_TINY = 1e-14
+#: smallest Levenberg-Marquardt shift of a local step on a degenerate primal block (module
+#: docstring, 1), relative to the same scale: measured on pedaling at 201 nodes near its solution,
+#: SuperLU and QDLDL break down on a zero pivot at relative shifts up to 1e-11 and factorize from
+#: 1e-10 up
+LM_FLOOR = 1e-10
 
 
 class Status(enum.Enum):
@@ -278,9 +285,11 @@ def _direction(run, st, hv, delta_min=0.0):
     first_shift = min(o.delta_init * scale, max(st.e_scaled, 100 * tiny))
     # after a shifted step, start from a third of it (IPOPT starts from 0 every time: each trial
     # costs a factorization); a local step (the last full step halved |E|) starts unshifted, unless
-    # the run found the unshifted matrix of a local step singular or with zero pivots (module
-    # docstring, 1)
-    local_shift = min(st.delta_last / 3.0, first_shift) if run.degenerate else 0.0
+    # the run found the unshifted matrix of a local step singular or with zero pivots: then from
+    # the smaller of a third of the last shift and |E|^2 (module docstring, 1)
+    local_shift = 0.0
+    if run.degenerate:  # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor
+        local_shift = min(st.delta_last / 3.0, first_shift, max(st.e_scaled ** 2, LM_FLOOR * scale))
     delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else local_shift, tiny, delta_min)
     while True:
         try:
