@@ -196,9 +196,12 @@ def test_transcription_pickles_as_its_problem():
 def test_compiled_and_interpreted_callbacks_agree(monkeypatch, tmp_path):
     """The C-compiled CasADi functions give the interpreter's values (when a compiler is here);
     with PINPED_CODEGEN=0 or no compiler the interpreter is used, silently."""
-    from pinped.transcription import codegen
+    import collections
+
+    from pinped.transcription import codegen, collocation
 
     monkeypatch.setenv("PINPED_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(collocation, "_NODE_FUNCTIONS", collections.OrderedDict())  # as a new process
     p = simple_pedaling(nodes=7)
     compiled = Transcription(p, codegen_option=True)
     monkeypatch.setenv(codegen.ENV, "0")
@@ -210,6 +213,9 @@ def test_compiled_and_interpreted_callbacks_agree(monkeypatch, tmp_path):
     monkeypatch.delenv("CC")
     if codegen.compiler():
         assert all(compiled.codegen_info["compiled"].values())
+        again = Transcription(p, codegen_option="all").codegen_info  # this process's functions again
+        assert again["reused"] == 5 and again["cache_hits"] == 0 and all(again["compiled"].values())
+        collocation._NODE_FUNCTIONS.clear()  # a new process: the libraries from the disk cache
         assert Transcription(p, codegen_option="all").codegen_info["cache_hits"] == 5
     auto = Transcription(simple_pedaling(nodes=3)).codegen_info  # too little work per call to pay for gcc
     assert auto["mode"] == "auto" and not any(auto["compiled"].values())

@@ -90,6 +90,15 @@ def _source(f: ca.Function) -> str:
     return cg.dump()
 
 
+def chosen_functions(funs: dict, option=None, nodes=1) -> frozenset:
+    """The names of the functions of ``funs`` that :func:`compile_functions` compiles."""
+    if not enabled(option):
+        return frozenset()
+    if mode(option) == "all":
+        return frozenset(funs)
+    return frozenset(k for k, f in funs.items() if worth_compiling(f, nodes))
+
+
 def compile_functions(funs: dict, option=None, nodes=1) -> tuple[dict, dict]:
     """{name: casadi.Function} -> ({name: Function}, info). Each per-node function (evaluated at
     ``nodes`` nodes per call) is replaced by its compiled copy (same inputs, outputs and sparsity)
@@ -100,7 +109,7 @@ def compile_functions(funs: dict, option=None, nodes=1) -> tuple[dict, dict]:
     if not enabled(option):
         return dict(funs), info
     if how == "auto":
-        chosen = {k: f for k, f in funs.items() if worth_compiling(f, nodes)}
+        chosen = {k: funs[k] for k in chosen_functions(funs, option, nodes)}
         out, sub = compile_functions(chosen, "all", nodes) if chosen else ({}, info)
         info.update(cache_hits=sub["cache_hits"], compile_s=sub["compile_s"])
         info["compiled"].update({k: v for k, v in sub["compiled"].items() if k in chosen})

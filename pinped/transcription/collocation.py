@@ -38,6 +38,8 @@ Simpson's h/3 (1, 4, 2, ..., 4, 1) (eq. 9, odd N).
 """
 from __future__ import annotations
 
+import collections
+import hashlib
 import os
 import re
 
@@ -168,6 +170,46 @@ def node_cost(problem, node, w, p, wq, wf):
     return L, goal_funs
 
 
+#: the per-node functions of the last few distinct node expressions (:func:`node_functions`)
+_NODE_FUNCTIONS = collections.OrderedDict()
+_NODE_FUNCTIONS_KEPT = 8
+
+
+def node_functions(w, p, c, L, codegen_option, N):
+    """({name: Function}, codegen info) of the per-node functions c, L, g (gradient of L), J
+    (Jacobian of c) and H (lower triangle of the Hessian of sigma L + lam . c), inputs (w, p) and
+    for H also (sigma, lam), compiled as :func:`~pinped.transcription.codegen.compile_functions`
+    says. The node expressions do not depend on the node count, so the problems of a grid
+    continuation share them: the functions of the same c and L (the same serialization) are
+    derived, compiled and loaded once per process and reused (the same objects, hence the same
+    values), and each function is compiled or loaded once (``info["reused"]``: how many came from
+    this process's earlier builds)."""
+    key = hashlib.sha256(ca.Function("node", [w, p], [c, L]).serialize().encode()).hexdigest()
+    entry = _NODE_FUNCTIONS.get(key)
+    if entry is None:
+        lam = ca.SX.sym("lam", c.shape[0])
+        sigma = ca.SX.sym("sigma")
+        Hl = ca.tril(ca.hessian(sigma * L + ca.dot(lam, c), w)[0])
+        entry = dict(symbolic=dict(c=ca.Function("c", [w, p], [c]), L=ca.Function("L", [w, p], [L]),
+                                   g=ca.Function("g", [w, p], [ca.densify(ca.gradient(L, w))]),
+                                   J=ca.Function("J", [w, p], [ca.jacobian(c, w)]),
+                                   H=ca.Function("H", [w, p, sigma, lam], [Hl])),
+                     compiled={})  # name -> compiled Function, or None where compiling failed
+        _NODE_FUNCTIONS[key] = entry
+        while len(_NODE_FUNCTIONS) > _NODE_FUNCTIONS_KEPT:
+            _NODE_FUNCTIONS.popitem(last=False)
+    _NODE_FUNCTIONS.move_to_end(key)
+    symbolic, compiled = entry["symbolic"], entry["compiled"]
+    chosen = codegen.chosen_functions(symbolic, codegen_option, N)
+    missing = {k: symbolic[k] for k in chosen if k not in compiled}
+    out, info = codegen.compile_functions(missing, "all", N) if missing else ({}, dict(cache_hits=0, compile_s=0.0))
+    compiled.update({k: out[k] if info["compiled"][k] else None for k in missing})
+    use = {k for k in chosen if compiled[k] is not None}
+    funs = {k: compiled[k] if k in use else f for k, f in symbolic.items()}
+    return funs, dict(mode=codegen.mode(codegen_option), compiled={k: k in use for k in symbolic},
+                      cache_hits=info["cache_hits"], compile_s=info["compile_s"], reused=len(chosen) - len(missing))
+
+
 class LinearRows:
     """Rows of the linear constraints A x = b, in triplets (``rows``, ``cols``, ``vals``) and ``b``."""
 
@@ -271,14 +313,8 @@ class Transcription(NLP):
         node, c_cas = node_residual(problem, w, t, symbolic_dynamics=not self._pin_dynamics)
         self.nc = nc = c_cas.shape[0]
         L, self._goal_funs = node_cost(problem, node, w, p, wq, wf)
-        lam = ca.SX.sym("lam", nc)
-        sigma = ca.SX.sym("sigma")
-        Jc = ca.jacobian(c_cas, w)
-        Hl = ca.tril(ca.hessian(sigma * L + ca.dot(lam, c_cas), w)[0])
-        funs = dict(c=ca.Function("c", [w, p], [c_cas]), L=ca.Function("L", [w, p], [L]),
-                    g=ca.Function("g", [w, p], [ca.densify(ca.gradient(L, w))]),
-                    J=ca.Function("J", [w, p], [Jc]), H=ca.Function("H", [w, p, sigma, lam], [Hl]))
-        funs, self.codegen_info = codegen.compile_functions(funs, codegen_option, N)
+        funs, self.codegen_info = node_functions(w, p, c_cas, L, codegen_option, N)
+        Jc, Hl = funs["J"].sparsity_out(0), funs["H"].sparsity_out(0)
         self._nnz_J = Jc.nnz()
         self._nnz_H = Hl.nnz()
 
@@ -301,7 +337,7 @@ class Transcription(NLP):
 
         # ---- node-block patterns (CasADi part U Pinocchio dynamics block) --------------------
         pj = _Pattern()
-        jr, jc_ = Jc.sparsity().get_triplet()
+        jr, jc_ = Jc.get_triplet()
         self._map_J_cas = pj.add(jr, jc_)
         dyn_cols = np.r_[lay.q.start:lay.qdd.stop]
         rr, cc = np.meshgrid(np.arange(n), dyn_cols, indexing="ij")
@@ -315,7 +351,7 @@ class Transcription(NLP):
         sym_r, sym_c = np.where(blk == 2, np.minimum(row, col), row), np.where(blk == 2, np.maximum(row, col), col)
         self._gather_J_pin = (blk * n + sym_r) * n + sym_c
         ph = _Pattern()
-        hr, hc = Hl.sparsity().get_triplet()
+        hr, hc = Hl.get_triplet()
         self._map_H_cas = ph.add(hr, hc)
         rr, cc = np.meshgrid(dyn_cols, dyn_cols, indexing="ij")
         low = (rr >= cc) & self._pin_dynamics
