@@ -226,7 +226,8 @@ def table_text(res) -> str:
              f"Hessian (lower) {res['hessian_nnz']}",
              f"set-up {res['setup_s']:.3f} s (codegen {cg['mode']}: CasADi functions in C: {ncomp} of "
              f"{len(cg['compiled'])}, "
-             f"{cg['cache_hits']} from the cache, {cg['compile_s']:.2f} s)",
+             f"{cg['cache_hits']} from the disk cache, {cg.get('reused', 0)} from this process's earlier builds, "
+             f"{cg['compile_s']:.2f} s)",
              "callbacks at the initial guess (ms, fastest of 5): " + ", ".join(
                  f"{k} {1e3 * v:.3f}" for k, v in res["callbacks_at_guess_s"].items())]
     rows = res["solvers"]
