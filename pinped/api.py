@@ -56,7 +56,9 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     solver: ``"newton"`` (pinped's augmented-Lagrangian Newton method; ``options`` a
     :class:`~pinped.solvers.newton.NewtonOptions`) or ``"ipopt"`` (needs the ``ipopt`` extra).
     initial_guess: None (straight-line, kinematically consistent), a Solution (warm start,
-    interpolated in time when the node count differs) or a node-major array x0.
+    interpolated in time when the node count differs), a :class:`~pinped.warmstart.WarmStart` or a
+    node-major array x0. The multipliers of a Solution or WarmStart start either solver (IPOPT:
+    ``warm_start_init_point``).
     """
     from .options import check_options
 
@@ -75,7 +77,8 @@ def solve(problem, solver="newton", initial_guess=None, options=None, callback=N
     elif solver == "ipopt":
         from .solvers.ipopt import solve_ipopt
 
-        res = solve_ipopt(nlp, x0, options, callback, should_stop)
+        warm = {} if lam0 is None or lamb0 is None else dict(lam0=lam0, lam_bounds0=lamb0)
+        res = solve_ipopt(nlp, x0, options, callback, should_stop, **warm)
     else:
         raise SolverError(f"solver '{solver}': expected 'newton' or 'ipopt'")
     sol = package(problem, nlp, res, solver, time.perf_counter() - t0, t_setup)

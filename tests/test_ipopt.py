@@ -233,6 +233,21 @@ def test_warm_start_from_newton_multipliers(pedaling21):
 
 
 @needs_ipopt
+def test_solve_hands_a_solutions_multipliers_to_ipopt():
+    """``pinped.solve(..., solver="ipopt", initial_guess=Solution)`` starts IPOPT from the Solution's
+    multipliers too (as the Newton solver): from Newton's optimum it stops at once, sooner than
+    from the same x alone."""
+    problem = simple_pedaling(nodes=21)
+    small = {"mu_init": 1e-9, "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}
+    newton = solve(problem, initial_guess=constant_speed_guess(problem), options=QUIET)
+    assert newton.converged
+    warm = solve(problem, solver="ipopt", initial_guess=newton, options=small)
+    cold = solve(problem, solver="ipopt", initial_guess=newton.x, options=small)
+    assert warm.converged and cold.converged, (warm.status, cold.status)
+    assert warm.iterations <= 3 < cold.iterations
+
+
+@needs_ipopt
 def test_bench_guess_multipliers_need_a_solution(tmp_path):
     from pinped.bench.solvers import run_bench
     from pinped.errors import InputError

@@ -30,8 +30,10 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-#: IPOPT options of step 3 with ``solver="ipopt"``: start near the warm start
-IPOPT_OPTIONS = dict(mu_init=1e-4, bound_push=1e-6, bound_frac=1e-6, max_iter=1000, print_level=0)
+#: IPOPT options of step 3 with ``solver="ipopt"``: start near the warm start (its x and
+#: multipliers: small barrier, bound pushes and multiplier push)
+IPOPT_OPTIONS = dict(mu_init=1e-4, bound_push=1e-6, bound_frac=1e-6, warm_start_bound_push=1e-6,
+                     warm_start_bound_frac=1e-6, warm_start_mult_bound_push=1e-6, max_iter=1000, print_level=0)
 #: Newton iteration cap of each step
 STEP_ITERATIONS = 300
 #: coarsest time step of the grid sequence (s)
