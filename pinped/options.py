@@ -3,7 +3,8 @@ so that a bad value is a one-line error before the solve starts, never an assert
 iteration cap or a "converged" initial guess.
 
 Rules: ``tol`` a finite number > 0; ``max_iter`` an integer >= 0; ``r_u``, ``mu_min``,
-``delta_init``, ``delta_max`` finite numbers > 0; ``armijo`` in (0, 1); ``min_step`` in (0, 1];
+``delta_init``, ``delta_max`` finite numbers > 0; ``armijo`` in (0, 1); ``min_step`` and
+``short_step`` in (0, 1]; ``watchdog_trigger`` and ``watchdog_steps`` integers >= 1;
 ``globalization`` "filter" or "none"; ``linear_solver`` "superlu", "ldl" or "banded"; flags true or
 false. Any other NewtonOptions field must have the type of its default. IPOPT options:
 ``tol`` and ``max_iter`` as above, every value a string, an integer or a finite number.
@@ -41,6 +42,9 @@ NEWTON_RULES = {
     "min_step": (lambda v: _finite(v) and 0 < v <= 1, "a number in (0, 1]"),
     "globalization": (lambda v: v in ("filter", "none"), "'filter' or 'none'"),
     "linear_solver": (lambda v: v in ("auto", "superlu", "ldl", "banded"), "'auto', 'superlu', 'ldl' or 'banded'"),
+    "watchdog_trigger": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "watchdog_steps": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "short_step": (lambda v: _finite(v) and 0 < v <= 1, "a number in (0, 1]"),
 }
 
 

@@ -215,12 +215,11 @@ def test_theta_max_refuses_the_first_step_that_multiplies_the_violation():
     assert not lax.converged and lax.residual_history[-1] > 1e6
 
 
-def test_watchdog_leaves_the_short_step_trap(monkeypatch):
+def test_watchdog_leaves_the_short_step_trap():
     """The double-pendulum swing-up (51 nodes) from x = 0: every filter step is cut to ~1/128 and
     theta creeps down by 1 % a step. The watchdog's full steps on trust get out; without it the
     run is still at |E| ~ 3 after 150 iterations."""
     from pinped.problems.swingup import build
-    from pinped.solvers import newton
     from pinped.transcription import Transcription
 
     nlp = Transcription(build(51))
@@ -228,8 +227,7 @@ def test_watchdog_leaves_the_short_step_trap(monkeypatch):
     res = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=300))
     assert res.converged, res.status
     assert res.info["steps"]["watchdog"] > 0
-    monkeypatch.setattr(newton, "WATCHDOG_TRIGGER", 10 ** 9)
-    without = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=150))
+    without = solve_newton(nlp, x0, options=NewtonOptions(verbose=False, max_iter=150, watchdog_trigger=10 ** 9))
     assert not without.converged and without.residual_history[-1] > 1.0
 
 

@@ -22,7 +22,7 @@ Each iteration (:func:`solve_newton`):
    from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
    max(|E|_inf^2, :data:`LM_FLOOR`) (|E|^2 keeps the rate quadratic where the reduced Hessian is
    nearly singular; Yamashita & Fukushima 2001), instead of repeating the factorization that
-   fails. A step shorter than :data:`SHORT_STEP` is tried once more with a 100 x larger shift, and
+   fails. A step shorter than ``short_step`` is tried once more with a 100 x larger shift, and
    the longer of the two is kept.
 2. *Filter line search* (Waechter & Biegler 2006, sec. 2.3) on the pair (theta, f), theta the
    constraint violation |c|_1 + |min(0, G)|_1: a trial point is accepted when it reduces theta or
@@ -32,7 +32,7 @@ Each iteration (:func:`solve_newton`):
    decrease of f is asked instead. A rejected full step first gets a second-order correction
    (the same factorization, against the Maratos effect of curved constraints). Backtracking halves
    the step down to ``min_step``. *Watchdog* (IPOPT's, Waechter & Biegler 2006, sec. 3.2): after
-   :data:`WATCHDOG_TRIGGER` shortened steps in a row, up to :data:`WATCHDOG_STEPS` full steps are
+   ``watchdog_trigger`` shortened steps in a row, up to ``watchdog_steps`` full steps are
    taken on trust; if none reaches a point the filter accepts from where the trial started, the
    iteration goes back there and searches along that point's step.
 3. *Feasibility restoration*: when the line search fails, the filter is reset and the step is
@@ -121,6 +121,11 @@ class NewtonOptions:
     scaling: with the filter globalization, iterate on the NLP in units of each variable's typical
     magnitude at x0 (``nlp.variable_scale(x0)``, :mod:`pinped.solvers.scaling`); ``delta`` is then
     in scaled units, while ``tol`` and the history's |E| stay in the NLP's own.
+    watchdog_trigger, watchdog_steps: the watchdog (:func:`_watchdog_step`): after
+    ``watchdog_trigger`` steps shorter than 1 in a row, up to ``watchdog_steps`` full steps are
+    taken on trust (IPOPT's watchdog_shortened_iter_trigger and watchdog_trial_iter_max).
+    short_step: a step shorter than this is tried once more with a 100 x larger primal shift (the
+    longer of the two is kept).
     """
 
     tol: float = 1e-9
@@ -137,14 +142,10 @@ class NewtonOptions:
     check_inertia: bool = True
     verbose: bool = True
     scaling: bool = True
+    watchdog_trigger: int = 10
+    watchdog_steps: int = 3
+    short_step: float = 1.0 / 16
 
-
-#: the watchdog (:func:`_watchdog_step`): after this many steps shorter than 1 in a row, up to
-#: WATCHDOG_STEPS full steps are taken on trust (IPOPT's watchdog_shortened_iter_trigger and
-#: watchdog_trial_iter_max)
-WATCHDOG_TRIGGER, WATCHDOG_STEPS = 10, 3
-#: a step shorter than this is tried once more with a larger primal shift (the longer step is kept)
-SHORT_STEP = 1.0 / 16
 
 #: filter constants (Waechter & Biegler 2006, sec. 2.3 and their IPOPT defaults)
 GAMMA_THETA, GAMMA_F = 1e-5, 1e-5
@@ -524,7 +525,7 @@ def _solve(nlp, X, o, callback, should_stop, r_u=None, units=None) -> SolverResu
         if o.globalization == "none":
             found = _plain_line_search(run, st, d)
         else:
-            if watch is None and shortened >= WATCHDOG_TRIGGER:
+            if watch is None and shortened >= o.watchdog_trigger:
                 watch = [st, hv, d, 0]
             if watch is not None:
                 found = _watchdog_step(run, watch, st, d)
@@ -559,7 +560,7 @@ def _solve(nlp, X, o, callback, should_stop, r_u=None, units=None) -> SolverResu
 
 def _globalized_step(run, st, hv, F, d, delta, tiny):
     """((X, alpha, kind) or None, delta, tiny): the filter line search along d; where it fails or
-    gives a step shorter than :data:`SHORT_STEP`, the step is recomputed with a primal shift 100 x
+    gives a step shorter than ``short_step``, the step is recomputed with a primal shift 100 x
     larger (at least ``delta_init``), which bends it towards steepest descent and shortens it, as a
     trust region shrinks (of two short steps the longer is kept)."""
     o, S = run.o, run.S
@@ -571,7 +572,7 @@ def _globalized_step(run, st, hv, F, d, delta, tiny):
         if delta >= o.delta_max * _scale(hv, S):
             return found, delta, tiny
         if found is not None:
-            if found[1] >= SHORT_STEP or retried:
+            if found[1] >= o.short_step or retried:
                 return found, delta, tiny
             retried = (found, delta, tiny)
         try:
@@ -581,8 +582,8 @@ def _globalized_step(run, st, hv, F, d, delta, tiny):
 
 
 def _watchdog_step(run, watch, st, d):
-    """The watchdog (Waechter & Biegler 2006, sec. 3.2): after :data:`WATCHDOG_TRIGGER` shortened
-    steps in a row, up to :data:`WATCHDOG_STEPS` full steps are taken whatever the filter says; the
+    """The watchdog (Waechter & Biegler 2006, sec. 3.2): after ``watchdog_trigger`` shortened
+    steps in a row, up to ``watchdog_steps`` full steps are taken whatever the filter says; the
     first one whose point the filter would accept from the watchdog's start ends the trial
     ((X, 1, 'newton')). Returns (X, 1, 'watchdog') for a full step taken on trust, or None when the
     trial failed (the caller then goes back to its start and searches along its direction)."""
@@ -601,7 +602,7 @@ def _watchdog_step(run, watch, st, d):
             if not f_type:
                 run.filter.append(((1 - GAMMA_THETA) * theta_w, f_w - GAMMA_F * theta_w))
             return Xt, 1.0, "newton"
-    if watch[3] >= WATCHDOG_STEPS:
+    if watch[3] >= run.o.watchdog_steps:
         return None
     watch[3] += 1
     return Xt, 1.0, "watchdog"
