@@ -145,3 +145,15 @@ def test_cli_writes_the_csv(tmp_path):
     assert "total wall time" in res.output.strip().splitlines()[-1]
     bad = CliRunner().invoke(app(), ["bench", "robustness", "--out", str(tmp_path), "--problems", "nope"])
     assert isinstance(bad.exception, InputError) and "unknown problem(s) nope" in str(bad.exception)
+
+
+def test_tiled_two_cycle_row_starts_from_the_continuations_warm_start():
+    """The pedaling-tiled problem (two cycles; 51 nodes here) runs one guess, the continuation's
+    tiled warm start with its multipliers: both solvers converge from it, Newton in a few
+    iterations, and its rows are the reference runs themselves (one continuation, no second solve)."""
+    rows, notes = R.run_case(R.CASES["pedaling-tiled"], 51, CAP_S, solvers=("pinped", "ipopt"))
+    by = {r["solver"]: r for r in rows}
+    assert [r["guess"] for r in rows] == ["tiled-cycle", "tiled-cycle"]
+    assert by["pinped"]["converged"] and by["ipopt"]["converged"], (by["pinped"]["status"], by["ipopt"]["status"])
+    assert by["pinped"]["iterations"] <= 15
+    assert [r["iterations"] for r in notes["reference_runs"]] == [by["pinped"]["iterations"], by["ipopt"]["iterations"]]

@@ -13,7 +13,11 @@ Problems (:data:`CASES`; node counts of the full run, ``--quick`` in brackets):
 - ``muscle-pedaling``: :func:`muscle_pedaling`, one crank cycle with 18 muscles, 21 [11];
 - ``pedaling``, ``pedaling-26``, ``pedaling-51``: :func:`pinped.problems.pedaling.build` with
   ``periodic=True`` (one crank cycle, eq. 30 cost, crank load), default guess
-  ``kinematic_pedaling_guess`` (the continuation's own starting point), 21, 26, 51 [11].
+  ``kinematic_pedaling_guess`` (the continuation's own starting point), 21, 26, 51 [11];
+- ``pedaling-tiled``: the default pedaling problem (two cycles, steady state), 201 [51] nodes, from
+  one guess only, ``tiled-cycle``: the continuation's warm start of the final solve (the one-cycle
+  solution tiled over the two cycles, made feasible where the copies meet), its multipliers
+  included; IPOPT then starts with ``pinped.pipeline.IPOPT_WARM_START`` (small barrier and pushes).
 
 Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straight_line_guess`),
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
@@ -23,7 +27,8 @@ to the bounds; :func:`pinped.api.solve` then repairs the loop closures of every 
 whose independent coordinates are out of the workspace (legs out of reach) is projected with
 ``repair_closures(..., move_independent=True)`` and the status says so; one that cannot be
 repaired even so goes to the solvers unrepaired), ``coarse-grid`` (the reference solution of the
-same problem at (nodes - 1) / 2 + 1 nodes, interpolated in time). Multipliers start at 0 in every run.
+same problem at (nodes - 1) / 2 + 1 nodes, interpolated in time). Multipliers start at 0 in every run
+but ``pedaling-tiled``'s.
 
 Reference solution of a problem: the lowest-objective converged, non-saddle solution of pinped
 (default options) and IPOPT from the problem's default guess (the straight line, or the
@@ -184,16 +189,33 @@ def _reaching(nodes):
     return build(nodes)
 
 
+def _pedaling_cycles(nodes):
+    from ..problems.pedaling import build
+
+    return build(nodes=nodes)  # the default problem: two cycles, steady state
+
+
+def _tiled_guess(problem):
+    """The continuation's warm start of the final solve (:mod:`pinped.problems.pedaling_continuation`,
+    Newton in every step): the one-cycle solution tiled over the cycles with its multipliers, made
+    feasible where the copies meet."""
+    from ..problems.pedaling_continuation import continuation
+
+    return continuation(problem)
+
+
 @dataclass
 class Case:
-    """A suite problem: ``build(nodes) -> Problem``; ``guess(problem) -> x0`` the default guess of
-    the reference solve (None: the straight line)."""
+    """A suite problem: ``build(nodes) -> Problem``; ``guess(problem) -> x0`` (or a
+    :class:`~pinped.warmstart.WarmStart`) the default guess of the reference solve (None: the
+    straight line); ``guesses``: the guess names this problem runs (None: the suite's)."""
 
     name: str
     build: Callable
     nodes: int
     quick_nodes: int
     guess: Callable | None = None
+    guesses: tuple | None = None
 
 
 CASES = {c.name: c for c in (
@@ -208,19 +230,26 @@ CASES = {c.name: c for c in (
     Case("pedaling", _pedaling, 21, 11, _pedaling_guess),
     Case("pedaling-26", _pedaling, 26, 11, _pedaling_guess),
     Case("pedaling-51", _pedaling, 51, 11, _pedaling_guess),
+    Case("pedaling-tiled", _pedaling_cycles, 201, 51, _tiled_guess, guesses=("tiled-cycle",)),
 )}
 
 
 # --- runs -------------------------------------------------------------------------------------
 
 def run(problem, nlp, x0, solver, cap_s):
-    """One capped solve from the node-major x0 (multipliers 0); returns the Solution."""
+    """One capped solve from the node-major x0 (multipliers 0) or a WarmStart (its multipliers);
+    returns the Solution."""
     from ..api import solve
     from ..guess import repair_closures
     from ..solvers.newton import NewtonOptions
+    from ..warmstart import WarmStart
 
     if solver == "ipopt":
+        from ..pipeline import IPOPT_WARM_START
+
         opts = {"max_iter": MAX_ITER, "max_wall_time": float(cap_s)}
+        if isinstance(x0, WarmStart):  # multipliers too: start IPOPT next to the point
+            opts.update(IPOPT_WARM_START)
         stop = None
     else:
         kw = {"pinped-no-saddle-check": dict(check_inertia=False), "pinped-none": dict(globalization="none")}
@@ -375,6 +404,7 @@ def run_case(case, nodes, cap_s, guess_names=GUESSES, solvers=SOLVERS, echo=None
     ``reference_solvers`` solve for the reference and coarse-grid solutions."""
     from ..guess import straight_line_guess
 
+    guess_names = case.guesses or guess_names
     problem, nlp, x_default, ref, ref_pairs = reference_solve(case, nodes, cap_s, echo, reference_solvers)
     notes = {"reference_solver": ref[0]["solver"] if ref else None}
     if ref is None:  # no converged reference: perturb the best final point anyway, and say so
@@ -385,14 +415,17 @@ def run_case(case, nodes, cap_s, guess_names=GUESSES, solvers=SOLVERS, echo=None
         _, _, _, coarse, coarse_pairs = reference_solve(case, coarse_nodes(nodes, odd), cap_s, None, reference_solvers)
         notes["coarse_solver"] = coarse[0]["solver"] if coarse else None
         coarse = (coarse or min(coarse_pairs, key=_residual_key))[1]
-    x0s = guesses(case, problem, nlp, ref[1], coarse, guess_names)
-    default_is_straight = case.guess is None or np.array_equal(x_default, straight_line_guess(problem))
+    default_is_straight = case.guess is None or (isinstance(x_default, np.ndarray)
+                                                 and np.array_equal(x_default, straight_line_guess(problem)))
+    same_as_default = {g for g in guess_names if g == "tiled-cycle" or (g == "straight-line" and default_is_straight)}
+    x0s = {g: x_default for g in same_as_default}
+    x0s.update(guesses(case, problem, nlp, ref[1], coarse, [g for g in guess_names if g not in same_as_default]))
     rows = []
-    for g, x0 in x0s.items():
+    for g in guess_names:
         for solver in solvers:
-            reuse = [r for r, _ in ref_pairs if r["solver"] == solver] if g == "straight-line" and default_is_straight else []
+            reuse = [r for r, _ in ref_pairs if r["solver"] == solver] if g in same_as_default else []
             row = dict(reuse[0], guess=g) if reuse else row_of(case.name, problem, nlp, g, solver,
-                                                                  run(problem, nlp, x0, solver, cap_s))
+                                                                  run(problem, nlp, x0s[g], solver, cap_s))
             rows.append(row)
             if echo:
                 echo(row)
