@@ -1,5 +1,5 @@
 """``pinped bench ...``: benchmarks (scaling study, solver comparison, robustness suite, iteration
-cost). The commands live in ``pinped.commands.bench_*``, one module per benchmark of
+cost, the whole solve command). The commands live in ``pinped.commands.bench_*``, one module per benchmark of
 :mod:`pinped.bench` (which knows nothing of click); they are imported only when a ``bench``
 sub-command is looked up, so ``pinped --help`` stays fast."""
 import importlib
@@ -11,7 +11,7 @@ from .root import main
 #: module -> the click command it defines
 BENCH_MODULES = {"pinped.commands.bench_scaling": "scaling_cmd", "pinped.commands.bench_solvers": "solvers_cmd",
                  "pinped.commands.bench_robustness": "robustness_cmd",
-                 "pinped.commands.bench_iteration": "iteration_cmd"}
+                 "pinped.commands.bench_iteration": "iteration_cmd", "pinped.commands.bench_pipeline": "pipeline_cmd"}
 
 
 class LazyBenchGroup(click.Group):
@@ -41,4 +41,4 @@ class LazyBenchGroup(click.Group):
 
 @main.group("bench", cls=LazyBenchGroup)
 def bench():
-    """Benchmarks: scaling, solvers, robustness, iteration."""
+    """Benchmarks: scaling, solvers, robustness, iteration, pipeline."""
