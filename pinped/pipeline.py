@@ -90,20 +90,25 @@ def initial_guess(run: Run, solver="newton", checkpoint=None, should_stop=None):
     return guess
 
 
+def ipopt_warm_start(guess) -> dict:
+    """:data:`IPOPT_WARM_START` when ``guess`` is a Solution or a WarmStart (a point with its
+    multipliers, e.g. the continuation's last step: IPOPT starts next to it), else {}."""
+    from .solution import Solution
+    from .warmstart import WarmStart
+
+    return dict(IPOPT_WARM_START) if isinstance(guess, (Solution, WarmStart)) else {}
+
+
 def solver_options(solver, newton=None, guess=None, verbose=False):
     """The ``options`` of :func:`pinped.api.solve`: a copy of ``newton`` (a NewtonOptions, default
     the defaults; the caller's object is never changed) with ``verbose``; for IPOPT its tolerance
-    and iteration cap, with :data:`IPOPT_WARM_START` when ``guess`` is a Solution."""
-    from .solution import Solution
+    and iteration cap, with :func:`ipopt_warm_start` of ``guess``."""
     from .solvers.newton import NewtonOptions
 
     opts = dataclasses.replace(newton or NewtonOptions(), verbose=verbose)
     if solver != "ipopt":
         return opts
-    out = {"tol": opts.tol, "max_iter": opts.max_iter}
-    if isinstance(guess, Solution):  # a solution of this problem (e.g. the continuation's last IPOPT
-        out.update(IPOPT_WARM_START)  # step): start IPOPT next to it
-    return out
+    return {"tol": opts.tol, "max_iter": opts.max_iter, **ipopt_warm_start(guess)}
 
 
 def solve(run: Run, guess, solver="newton", newton=None, callback=None, should_stop=None, verbose=False):

@@ -17,7 +17,7 @@ Problems (:data:`CASES`; node counts of the full run, ``--quick`` in brackets):
 - ``pedaling-tiled``: the default pedaling problem (two cycles, steady state), 201 [51] nodes, from
   one guess only, ``tiled-cycle``: the continuation's warm start of the final solve (the one-cycle
   solution tiled over the two cycles, made feasible where the copies meet), its multipliers
-  included; IPOPT then starts with ``pinped.pipeline.IPOPT_WARM_START`` (small barrier and pushes).
+  included; IPOPT then starts with ``pinped.pipeline.ipopt_warm_start`` (small barrier and pushes).
 
 Initial guesses (:data:`GUESSES`): ``straight-line`` (:func:`pinped.guess.straight_line_guess`),
 ``zeros`` (x = 0), ``perturbed-1%``, ``-10%``, ``-100%`` (the reference solution plus s * xi * scale_j,
@@ -242,14 +242,11 @@ def run(problem, nlp, x0, solver, cap_s):
     from ..api import solve
     from ..guess import repair_closures
     from ..solvers.newton import NewtonOptions
-    from ..warmstart import WarmStart
 
     if solver == "ipopt":
-        from ..pipeline import IPOPT_WARM_START
+        from ..pipeline import ipopt_warm_start
 
-        opts = {"max_iter": MAX_ITER, "max_wall_time": float(cap_s)}
-        if isinstance(x0, WarmStart):  # multipliers too: start IPOPT next to the point
-            opts.update(IPOPT_WARM_START)
+        opts = {"max_iter": MAX_ITER, "max_wall_time": float(cap_s), **ipopt_warm_start(x0)}
         stop = None
     else:
         kw = {"pinped-no-saddle-check": dict(check_inertia=False), "pinped-none": dict(globalization="none")}
