@@ -5,6 +5,9 @@ iteration cap or a "converged" initial guess.
 Rules: ``tol`` a finite number > 0; ``max_iter`` an integer >= 0; ``r_u``, ``mu_min``,
 ``delta_init``, ``delta_max`` finite numbers > 0; ``armijo`` in (0, 1); ``min_step`` and
 ``short_step`` in (0, 1]; ``watchdog_trigger`` and ``watchdog_steps`` integers >= 1;
+``delta_tiny``, ``lm_floor``, ``check_shift`` and ``switch_delta`` finite numbers > 0;
+``filter_gamma_theta`` and ``filter_gamma_f`` in (0, 1); ``switch_s_theta`` a number > 1 and
+``switch_s_f`` a number >= 1 (Waechter & Biegler 2006, sec. 2.3);
 ``globalization`` "filter" or "none"; ``linear_solver`` "superlu", "ldl" or "banded"; flags true or
 false. Any other NewtonOptions field must have the type of its default. IPOPT options:
 ``tol`` and ``max_iter`` as above, every value a string, an integer or a finite number.
@@ -45,6 +48,14 @@ NEWTON_RULES = {
     "watchdog_trigger": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
     "watchdog_steps": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
     "short_step": (lambda v: _finite(v) and 0 < v <= 1, "a number in (0, 1]"),
+    "delta_tiny": (lambda v: _finite(v) and v > 0, "a finite number > 0"),
+    "lm_floor": (lambda v: _finite(v) and v > 0, "a finite number > 0"),
+    "check_shift": (lambda v: _finite(v) and v > 0, "a finite number > 0"),
+    "filter_gamma_theta": (lambda v: _finite(v) and 0 < v < 1, "a number in (0, 1)"),
+    "filter_gamma_f": (lambda v: _finite(v) and 0 < v < 1, "a number in (0, 1)"),
+    "switch_delta": (lambda v: _finite(v) and v > 0, "a finite number > 0"),
+    "switch_s_theta": (lambda v: _finite(v) and v > 1, "a number > 1"),
+    "switch_s_f": (lambda v: _finite(v) and v >= 1, "a number >= 1"),
 }
 
 

@@ -621,7 +621,10 @@ def test_bad_solver_options_from_the_api(di_model):
     for opts, needle in ((NewtonOptions(tol=float("nan")), "NewtonOptions.tol = nan"),
                          (NewtonOptions(max_iter=-1), "NewtonOptions.max_iter = -1"),
                          (NewtonOptions(armijo=2.0), "NewtonOptions.armijo = 2.0"),
-                         (NewtonOptions(linear_solver="lu"), "NewtonOptions.linear_solver = 'lu'")):
+                         (NewtonOptions(linear_solver="lu"), "NewtonOptions.linear_solver = 'lu'"),
+                         (NewtonOptions(filter_gamma_theta=1.0), "NewtonOptions.filter_gamma_theta = 1.0"),
+                         (NewtonOptions(switch_s_theta=1.0), "NewtonOptions.switch_s_theta = 1.0"),
+                         (NewtonOptions(lm_floor=0.0), "NewtonOptions.lm_floor = 0.0")):
         with pytest.raises(SolverError, match=re.escape(needle)):
             solve(p, options=opts)
     with pytest.raises(SolverError, match=r"IPOPT option 'tol' = -1"):

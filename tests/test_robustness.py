@@ -92,7 +92,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
     from pinped import goals
     from pinped.guess import straight_line_guess
     from pinped.solvers.linalg import SymmetricSolver
-    from pinped.solvers.newton import DELTA_FLOOR, saddle_check
+    from pinped.solvers.newton import NewtonOptions, saddle_check
     from pinped.solvers.saddle import SaddleSystem
     from pinped.transcription import Transcription
 
@@ -121,7 +121,7 @@ def test_sparse_inertia_check_agrees_with_dense_eigenvalues():
         w = np.linalg.eigvalsh(Z.T @ K[:S.n, :S.n] @ Z)
         neg = int(np.sum(w < -1e-9 * max(1.0, np.max(np.abs(w)))))
         # the factorization's count equals the dense eigenvalue count of the same shifted matrix
-        delta = DELTA_FLOOR * max(1.0, float(np.max(np.abs(np.diag(K)[:S.n]))))
+        delta = NewtonOptions().check_shift * max(1.0, float(np.max(np.abs(np.diag(K)[:S.n]))))
         Us = S.matrix(hv, ev, active, mu=1e-8, delta=delta)
         dense = np.linalg.eigvalsh((Us + sp.triu(Us, 1).T).toarray())
         factor = SymmetricSolver(S.pattern()).factor(Us)

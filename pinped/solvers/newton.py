@@ -9,7 +9,7 @@ Each iteration (:func:`solve_newton`):
    gives its inertia (:mod:`pinped.solvers.linalg`). Two numerical regularizations keep the
    unpivoted factorization defined and are refined away by the solves: a dual one, -``mu_min`` on
    the equality and active-bound rows (a rank-deficient constraint Jacobian), and a tiny primal one
-   (:data:`DELTA_TINY`: variables that enter linearly give zero pivots). *Inertia control*: K must
+   (``delta_tiny``: variables that enter linearly give zero pivots). *Inertia control*: K must
    have n positive and m + p negative pivots (the reduced Hessian is then positive definite and the
    step cannot head for a maximum or a saddle); while it has not, delta I is added to the primal
    block (IPOPT's rule, Waechter & Biegler 2006, sec. 3.1: a third of the last shift, grown x8; or,
@@ -20,7 +20,7 @@ Each iteration (:func:`solve_newton`):
    singular (zero pivots, or a factorization that broke down on one): the run then takes its
    primal block as degenerate (as IPOPT's perturbation handler does) and later local steps start
    from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
-   max(|E|_inf^2, :data:`LM_FLOOR`) (|E|^2 keeps the rate quadratic where the reduced Hessian is
+   max(|E|_inf^2, ``lm_floor``) (|E|^2 keeps the rate quadratic where the reduced Hessian is
    nearly singular; Yamashita & Fukushima 2001), instead of repeating the factorization that
    fails. A step shorter than ``short_step`` is tried once more with a 100 x larger shift, and
    the longer of the two is kept.
@@ -62,20 +62,6 @@ from .saddle import SaddleSystem
 from .scaling import ScaledNLP
 
 log = logging.getLogger(__name__)
-
-#: smallest primal shift of the final inertia check, relative to the largest diagonal entry of the
-#: primal block: reduced-Hessian eigenvalues above -DELTA_FLOOR * scale count as non-negative
-DELTA_FLOOR = 1e-8
-#: the shift that only makes the unpivoted LDL^T exist where a primal pivot is exactly zero (e.g. a
-#: variable that enters linearly), relative to the same scale; measured on simplified pedaling at its
-#: solution: the factorization fails at 0 and works from 1e-16 up, and the reduced Hessian's
-#: smallest eigenvalue is 6e-8, so this shift perturbs the Newton step by a relative 1e-7 there
-DELTA_TINY = 1e-14
-#: smallest Levenberg-Marquardt shift of a local step on a degenerate primal block (module
-#: docstring, 1), relative to the same scale: measured on pedaling at 201 nodes near its solution,
-#: SuperLU and QDLDL break down on a zero pivot at relative shifts up to 1e-11 and factorize from
-#: 1e-10 up
-LM_FLOOR = 1e-10
 
 
 class Status(enum.Enum):
@@ -126,6 +112,23 @@ class NewtonOptions:
     taken on trust (IPOPT's watchdog_shortened_iter_trigger and watchdog_trial_iter_max).
     short_step: a step shorter than this is tried once more with a 100 x larger primal shift (the
     longer of the two is kept).
+
+    The shifts below are relative to the primal block's largest diagonal entry (at least 1):
+
+    delta_tiny: the shift that only makes the unpivoted LDL^T exist where a primal pivot is exactly
+    zero (a variable that enters linearly); the solves refine it away. Measured on simplified
+    pedaling at its solution: the factorization fails at 0 and works from 1e-16 up, and the reduced
+    Hessian's smallest eigenvalue is 6e-8, so 1e-14 perturbs the step by a relative 1e-7 there.
+    lm_floor: smallest Levenberg-Marquardt shift of a local step on a degenerate primal block
+    (module docstring, 1). Measured on pedaling at 201 nodes near its solution: SuperLU and QDLDL
+    break down on a zero pivot at relative shifts up to 1e-11 and factorize from 1e-10 up.
+    check_shift: the primal shift of the final inertia check: reduced-Hessian eigenvalues above
+    -check_shift x scale count as non-negative.
+
+    The filter (Waechter & Biegler 2006, sec. 2.3; their names and IPOPT's defaults):
+    filter_gamma_theta, filter_gamma_f: the margins by which a trial point must improve theta or f
+    (gamma_theta, gamma_phi); switch_delta, switch_s_theta, switch_s_f: the switching condition
+    alpha (-slope)^s_f > delta theta^s_theta, under which an Armijo decrease of f is asked instead.
     """
 
     tol: float = 1e-9
@@ -145,11 +148,14 @@ class NewtonOptions:
     watchdog_trigger: int = 10
     watchdog_steps: int = 3
     short_step: float = 1.0 / 16
-
-
-#: filter constants (Waechter & Biegler 2006, sec. 2.3 and their IPOPT defaults)
-GAMMA_THETA, GAMMA_F = 1e-5, 1e-5
-SWITCH_DELTA, SWITCH_S_THETA, SWITCH_S_F = 1.0, 1.1, 2.3
+    delta_tiny: float = 1e-14
+    lm_floor: float = 1e-10
+    check_shift: float = 1e-8
+    filter_gamma_theta: float = 1e-5
+    filter_gamma_f: float = 1e-5
+    switch_delta: float = 1.0
+    switch_s_theta: float = 1.1
+    switch_s_f: float = 2.3
 
 
 @dataclass
@@ -233,6 +239,11 @@ class _Run:
         if self.callback:
             self.callback(rec)
 
+    def filter_add(self, theta, f):
+        """Add the point (theta, f), with the filter's margins, to the filter."""
+        o = self.o
+        self.filter.append(((1 - o.filter_gamma_theta) * theta, f - o.filter_gamma_f * theta))
+
     def factor(self, hv, st, mu, delta, numerical_delta=0.0):
         """The factorized Newton matrix with dual regularization mu and primal shift delta, of which
         ``numerical_delta`` (and all of mu) only makes the factorization exist: the solves refine it
@@ -279,7 +290,7 @@ def _direction(run, st, hv, delta_min=0.0):
     S, o = run.S, run.o
     want = (S.n, S.m + S.p, 0)
     scale = _scale(hv, S)
-    tiny = DELTA_TINY * scale
+    tiny = o.delta_tiny * scale
     # the first curvature shift: IPOPT's delta_init far from a solution, |E|_inf near one (as a
     # Levenberg-Marquardt shift: it keeps the quadratic rate where the reduced Hessian is nearly
     # singular; Yamashita & Fukushima 2001)
@@ -290,7 +301,7 @@ def _direction(run, st, hv, delta_min=0.0):
     # the smaller of a third of the last shift and |E|^2 (module docstring, 1)
     local_shift = 0.0
     if run.degenerate:  # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor
-        local_shift = min(st.delta_last / 3.0, first_shift, max(st.e_scaled ** 2, LM_FLOOR * scale))
+        local_shift = min(st.delta_last / 3.0, first_shift, max(st.e_scaled ** 2, o.lm_floor * scale))
     delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else local_shift, tiny, delta_min)
     while True:
         try:
@@ -321,10 +332,11 @@ def _acceptable(run, theta, f, theta_t, f_t, alpha, slope):
         return False, False
     if any(theta_t >= ft and f_t >= ff for ft, ff in run.filter):
         return False, False
-    switching = slope < 0 and alpha * (-slope) ** SWITCH_S_F > SWITCH_DELTA * theta ** SWITCH_S_THETA
+    o = run.o
+    switching = slope < 0 and alpha * (-slope) ** o.switch_s_f > o.switch_delta * theta ** o.switch_s_theta
     if theta <= run.theta_min and switching:
-        return f_t <= f + run.o.armijo * alpha * slope, True
-    return theta_t <= (1 - GAMMA_THETA) * theta or f_t <= f - GAMMA_F * theta, False
+        return f_t <= f + o.armijo * alpha * slope, True
+    return theta_t <= (1 - o.filter_gamma_theta) * theta or f_t <= f - o.filter_gamma_f * theta, False
 
 
 def _trial(S, Xt):
@@ -358,7 +370,7 @@ def _line_search(run, st, F, d):
                 Xt, kind = (Xs, "soc") if ok else (Xt, kind)
         if ok:
             if not f_type:
-                run.filter.append(((1 - GAMMA_THETA) * theta, f - GAMMA_F * theta))
+                run.filter_add(theta, f)
             return Xt, alpha, kind
         alpha *= 0.5
     # restoration: reset the filter and decrease theta along d
@@ -407,7 +419,7 @@ def _final_check(run, st, hv):
     symmetric-mode SuperLU counted two negative pivots too many, QDLDL the dense count. (QDLDL for
     every check would cost 1.8 s at 201 pedaling nodes, against 0.2 s for SuperLU.)"""
     S = run.S
-    U = S.matrix(hv, st.ev, S.active(st.X, st.ev), run.o.mu_min, DELTA_FLOOR * _scale(hv, S))
+    U = S.matrix(hv, st.ev, S.active(st.X, st.ev), run.o.mu_min, run.o.check_shift * _scale(hv, S))
     want_negative = S.m + S.p
     if run.lin.method == "superlu":
         try:
@@ -600,7 +612,7 @@ def _watchdog_step(run, watch, st, d):
         ok, f_type = _acceptable(run, theta_w, f_w, theta_t, f_t, 1.0, float(w_st.ev.g @ w_d[:S.n]))
         if ok:
             if not f_type:
-                run.filter.append(((1 - GAMMA_THETA) * theta_w, f_w - GAMMA_F * theta_w))
+                run.filter_add(theta_w, f_w)
             return Xt, 1.0, "newton"
     if watch[3] >= run.o.watchdog_steps:
         return None
