@@ -62,6 +62,18 @@ def bandwidth(A) -> tuple:
     return int(max(d.max(), 0)), int(max(-d.min(), 0))
 
 
+def envelope(pattern, perm) -> int:
+    """Size of the envelope (profile) of the symmetric ``pattern`` in the order ``perm``: the sum
+    over rows of the distance from the row's first nonzero to the diagonal."""
+    A = sp.coo_matrix(pattern)
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(len(perm))
+    r, c = inv[A.row], inv[A.col]
+    first = np.arange(A.shape[0])
+    np.minimum.at(first, r, c)
+    return int(np.sum(np.arange(A.shape[0]) - first))
+
+
 def rcm_permutation(pattern) -> np.ndarray:
     """Reverse Cuthill-McKee ordering of a symmetric pattern (scipy.sparse.csgraph)."""
     P = sp.csr_matrix(pattern)
@@ -116,15 +128,21 @@ class SymmetricSolver:
     ``pattern``: the structural pattern of the full matrix (for the RCM order and the bandwidths
     reported in the summary)."""
 
-    def __init__(self, pattern, method="auto"):
+    def __init__(self, pattern, method="auto", order=None):
         if method not in METHODS:
             raise ValueError(f"linear solver '{method}': expected one of {', '.join(METHODS)}")
         if method == "auto":
             method = "ldl" if pattern.shape[0] <= AUTO_LDL_MAX else "superlu"
         self.method = method
-        self.perm = rcm_permutation(pattern)
+        rcm = rcm_permutation(pattern)
         self.bandwidth_natural = bandwidth(pattern)
-        self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[self.perm][:, self.perm])
+        self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[rcm][:, rcm])
+        # SuperLU's order: ``order`` = (name, permutation), e.g. the NLP's node order, where its
+        # envelope is no larger than RCM's (the fill of an LDL^T without pivoting lies within the
+        # envelope); else, and for the banded LU, whose cost is the bandwidth, RCM
+        use = method == "superlu" and order is not None and envelope(pattern, order[1]) <= envelope(pattern, rcm)
+        self.ordering = order[0] if use else "rcm"
+        self.perm = np.asarray(order[1]) if use else rcm
         self._qdldl = None
         self._permuted = None  # (indices, indptr, source, U.nnz): P K P^T's CSC gathered from U's values
 

@@ -16,14 +16,12 @@ Each iteration (:func:`solve_newton`):
    the first time, min(``delta_init``, |E|_inf), a Levenberg-Marquardt shift near a solution, grown
    x100); one factorization a trial. A step after a shifted one starts its trials from a third of
    that shift, except in the local phase (the last step was a full step that halved |E|_inf), which
-   starts unshifted, as IPOPT always does, until the unshifted matrix of a local step has been
-   singular (zero pivots, or a factorization that broke down on one): the run then takes its
-   primal block as degenerate (as IPOPT's perturbation handler does) and later local steps start
-   from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
-   max(|E|_inf^2, ``lm_floor``) (|E|^2 keeps the rate quadratic where the reduced Hessian is
-   nearly singular; Yamashita & Fukushima 2001), instead of repeating the factorization that
-   fails. A step shorter than ``short_step`` is tried once more with a 100 x larger shift, and
-   the longer of the two is kept.
+   starts from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
+   max(|E|_inf^2, ``lm_floor``): |E|^2 keeps the rate quadratic where the reduced Hessian is
+   nearly singular (Yamashita & Fukushima 2001), as pedaling's is (its unshifted Newton matrices
+   have zero pivots or break down on one near the solution on every grid). A step after an
+   unshifted one starts unshifted. A step shorter than ``short_step`` is tried once more with a
+   100 x larger shift, and the longer of the two is kept.
 2. *Filter line search* (Waechter & Biegler 2006, sec. 2.3) on the pair (theta, f), theta the
    constraint violation |c|_1 + |min(0, G)|_1: a trial point is accepted when it reduces theta or
    f enough against the current point, is not dominated by the filter and its theta is below
@@ -119,8 +117,8 @@ class NewtonOptions:
     zero (a variable that enters linearly); the solves refine it away. Measured on simplified
     pedaling at its solution: the factorization fails at 0 and works from 1e-16 up, and the reduced
     Hessian's smallest eigenvalue is 6e-8, so 1e-14 perturbs the step by a relative 1e-7 there.
-    lm_floor: smallest Levenberg-Marquardt shift of a local step on a degenerate primal block
-    (module docstring, 1). Measured on pedaling at 201 nodes near its solution: SuperLU and QDLDL
+    lm_floor: smallest Levenberg-Marquardt shift of a local step after a shifted one (module
+    docstring, 1). Measured on pedaling at 201 nodes near its solution: SuperLU and QDLDL
     break down on a zero pivot at relative shifts up to 1e-11 and factorize from 1e-10 up.
     check_shift: the primal shift of the final inertia check: reduced-Hessian eigenvalues above
     -check_shift x scale count as non-negative.
@@ -213,15 +211,15 @@ class _Run:
         self.units = units
         self.t0 = time.perf_counter()
         self.S = SaddleSystem(nlp, o.r_u if r_u is None else r_u)
-        self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver)
+        self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver, self.S.node_order())
         self.filter = []  # (theta, f) pairs no accepted point may be dominated by
-        self.degenerate = False  # an unshifted Newton matrix of a local step was singular
         self.theta_max = self.theta_min = None
         self.history = []
         self.timing = dict(assembly=0.0, factorization=0.0, solve=0.0)
         self.steps = dict(full=0, damped=0, corrected=0, soc=0, restoration=0, watchdog=0, factorizations=0)
         self.info = dict(unknowns=self.S.N, primal_unknowns=self.S.n,
                          bandwidth_natural=self.lin.bandwidth_natural, bandwidth_rcm=self.lin.bandwidth_rcm,
+                         ordering=self.lin.ordering,
                          linear_solver=o.linear_solver, globalization=o.globalization,
                          steps=self.steps, timing=self.timing)
 
@@ -296,23 +294,20 @@ def _direction(run, st, hv, delta_min=0.0):
     # singular; Yamashita & Fukushima 2001)
     first_shift = min(o.delta_init * scale, max(st.e_scaled, 100 * tiny))
     # after a shifted step, start from a third of it (IPOPT starts from 0 every time: each trial
-    # costs a factorization); a local step (the last full step halved |E|) starts unshifted, unless
-    # the run found the unshifted matrix of a local step singular or with zero pivots: then from
-    # the smaller of a third of the last shift and |E|^2 (module docstring, 1)
-    local_shift = 0.0
-    if run.degenerate:  # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor
-        local_shift = min(st.delta_last / 3.0, first_shift, max(st.e_scaled ** 2, o.lm_floor * scale))
-    delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else local_shift, tiny, delta_min)
+    # costs a factorization); in the local phase (the last full step halved |E|) from
+    # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor, if that is smaller
+    start = st.delta_last / 3.0
+    if st.local:
+        start = min(start, first_shift, max(st.e_scaled ** 2, o.lm_floor * scale))
+    delta = max(start, tiny, delta_min)
     while True:
         try:
             F = run.factor(hv, st, o.mu_min, delta, numerical_delta=delta if delta <= tiny else 0.0)
             if F.inertia == want or (o.globalization == "none" and F.inertia[2] == 0):
                 return F, run.solve(F, -st.E), delta, tiny
             why = f"inertia {F.inertia}, not {want}"
-            singular = F.inertia[2] > 0  # zero pivots
         except SingularMatrix as err:
-            why, singular = err, True
-        run.degenerate |= singular and st.local and st.delta_last > 0 and delta <= tiny
+            why = err
         if o.globalization == "none":
             raise SingularMatrix(why)
         if delta < min(st.delta_last / 3.0, first_shift):  # a local step's unshifted trial failed:
@@ -515,8 +510,8 @@ def _solve(nlp, X, o, callback, should_stop, r_u=None, units=None) -> SolverResu
     st = run.state(X)
     theta0 = S.violation(st.ev)
     run.theta_max, run.theta_min = o.theta_max_factor * max(1.0, theta0), 1e-4 * max(1.0, theta0)
-    log.info("Newton matrix %d x %d: half-bandwidth %d natural, %d after reverse Cuthill-McKee (%s)",
-             S.N, S.N, max(run.lin.bandwidth_natural), max(run.lin.bandwidth_rcm), o.linear_solver)
+    log.info("Newton matrix %d x %d: half-bandwidth %d natural, %d after reverse Cuthill-McKee (%s, %s order)",
+             S.N, S.N, max(run.lin.bandwidth_natural), max(run.lin.bandwidth_rcm), run.lin.method, run.lin.ordering)
     run.record(st, 0.0, "start")
     shortened = 0  # consecutive steps shorter than 1
     watch = None  # the watchdog's start: [state, hv, d, full steps taken]

@@ -131,6 +131,27 @@ class SaddleSystem:
         data = np.bincount(self._pos, weights=vals, minlength=self.nnz)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.N, self.N))
 
+    def node_order(self):
+        """('node', permutation of 0..N-1): a symmetric ordering of the Newton matrix that keeps the
+        unknowns of each collocation node together; None when the NLP has no node structure (``N``,
+        ``nw`` and ``m_nodes`` of a transcription). Node by node: the node's bound rows, its variables, its
+        constraint rows, then the rows that end there (defects of the interval before it; boundary
+        and link rows at their last node). Unknowns on no node (global variables, rows of those
+        only) come last. On pedaling's Newton matrices SuperLU factorizes in it in about 0.6 x the
+        time of the reverse Cuthill-McKee order, with a smaller residual (docs/method.md)."""
+        base = getattr(self.nlp, "inner", self.nlp)
+        N, nw, m_nodes = (getattr(base, a, None) for a in ("N", "nw", "m_nodes"))
+        if not (N and nw and m_nodes is not None) or N < 3:
+            return None
+        n, m, p = self.n, self.m, self.p
+        key_x = np.minimum(np.arange(n) // nw, N)  # N: on no node
+        on = key_x[self._jc] < N  # the Jacobian's entries on a node's variable
+        key_row = np.full(m, -1)
+        np.maximum.at(key_row, self._jr[on], key_x[self._jc[on]])
+        key_row[key_row < 0] = N
+        kind = np.concatenate([np.full(n, 1), np.where(np.arange(m) < m_nodes, 2, 3), np.full(p, 0)])
+        return "node", np.lexsort((kind, np.concatenate([key_x, key_row, key_x[self.bk]])))
+
     def pattern(self):
         """Structural pattern of the full symmetric Newton matrix (CSR, ones)."""
         U = sp.csc_matrix((np.ones(self.nnz), self._indices, self._indptr), shape=(self.N, self.N))
