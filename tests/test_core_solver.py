@@ -204,3 +204,41 @@ def test_linear_solvers_agree():
     assert runs[0].iterations == runs[1].iterations == runs[2].iterations
     for other in runs[1:]:
         np.testing.assert_allclose(runs[0].x, other.x, atol=1e-9)
+
+
+def test_node_order_keeps_nodes_together_and_factorizes_exactly():
+    """The Newton matrix's node order (``SaddleSystem.node_order``) of a transcription (one pedaling
+    cycle, 11 nodes) is a permutation in which the nodes come one after another, with an envelope
+    smaller than RCM's; SuperLU in it gives the dense inertia and solves to rounding; a given order
+    with a larger envelope than RCM's is not used."""
+    import scipy.sparse as sp
+
+    from pinped.problems.pedaling import build
+    from pinped.solvers.linalg import SymmetricSolver, envelope, rcm_permutation
+    from pinped.solvers.saddle import SaddleSystem
+    from pinped.transcription import Transcription
+
+    from pinped.problems.pedaling_guess import kinematic_pedaling_guess
+
+    problem = build(nodes=11, periodic=True, cycles=1)
+    nlp = Transcription(problem)
+    S = SaddleSystem(nlp)
+    name, perm = S.node_order()
+    assert name == "node" and np.array_equal(np.sort(perm), np.arange(S.N))
+    primal = perm[perm < S.n]
+    assert np.all(np.diff(primal // nlp.nw) >= 0)  # the variables node by node
+    rng = np.random.default_rng(5)
+    x = kinematic_pedaling_guess(problem)
+    ev = S.evaluate(x)
+    U = S.matrix(nlp.hessian(x, rng.normal(size=S.m), 1.0), ev, rng.random(S.p) < 0.3, mu=1e-3, delta=50.0)
+    K = (U + sp.triu(U, 1).T).toarray()
+    w = np.linalg.eigvalsh(K)
+    lin = SymmetricSolver(S.pattern(), "superlu", S.node_order())
+    assert lin.ordering == "node"
+    F = lin.factor(U)
+    assert F.inertia == (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
+    r = rng.normal(size=S.N)
+    assert np.max(np.abs(K @ F.solve(r) - r)) < 1e-10 * np.max(np.abs(r))
+    scrambled = rng.permutation(S.N)
+    assert envelope(S.pattern(), scrambled) > envelope(S.pattern(), rcm_permutation(S.pattern()))
+    assert SymmetricSolver(S.pattern(), "superlu", ("scrambled", scrambled)).ordering == "rcm"
