@@ -231,12 +231,13 @@ def test_watchdog_leaves_the_short_step_trap():
     assert not without.converged and without.residual_history[-1] > 1.0
 
 
-def test_local_steps_after_a_shifted_step_start_from_the_levenberg_marquardt_shift(monkeypatch):
-    """From (0.5, -2) on the circle the first Newton matrices need a curvature shift (the multiplier
-    starts at 0); each local step after a shifted one (a full step that halved |E|) then starts
-    from min(a third of the last shift, |E|_inf^2 above the floor), never from the unshifted matrix
-    (which is singular on pedaling near its solution), and the run converges to the minimum with a
-    superlinear rate."""
+def test_local_steps_after_a_shifted_step_near_a_solution_start_from_the_levenberg_marquardt_shift(monkeypatch):
+    """From (0.5, -2) on the circle, every unshifted Newton matrix made singular (a zero pivot, as
+    pedaling's are near its solution), so every step needs a curvature shift: each local step (a
+    full step that halved |E|) then starts,
+    where |E|_inf^2 (above the floor) is below the first shift, from min(a third of the last shift,
+    |E|_inf^2), not from the unshifted matrix (which is singular on pedaling near its solution),
+    elsewhere unshifted; the run converges to the minimum with a superlinear rate."""
     from pinped.solvers import newton
 
     real = newton._Run.factor
@@ -245,16 +246,24 @@ def test_local_steps_after_a_shifted_step_start_from_the_levenberg_marquardt_shi
     def record(run, hv, st, mu, delta, numerical_delta=0.0):
         if not first_trials or first_trials[-1][5] != st.k:
             first_trials.append((st.local, st.delta_last, st.e_scaled, newton._scale(hv, run.S), delta, st.k))
-        return real(run, hv, st, mu, delta, numerical_delta)
+        F = real(run, hv, st, mu, delta, numerical_delta)
+        if numerical_delta:  # a degenerate primal block: the unshifted matrix has a zero pivot
+            pos, neg, _ = F.inertia
+            F.inertia = (pos - 1, neg, 1)
+        return F
 
     monkeypatch.setattr(newton._Run, "factor", record)
     res = solve_newton(Circle(), np.array([0.5, -2.0]), options=QUIET)
     assert res.converged, res.status
     np.testing.assert_allclose(res.x, [-1.0, -1.0], atol=1e-9)
     after_shift = [t for t in first_trials if t[0] and t[1] > QUIET.delta_tiny * t[3]]
-    assert after_shift  # the rule was exercised
+    near = 0  # local steps after a shift near the solution, where |E|^2 is below the first shift
     for local, last, e, scale, delta, _ in after_shift:
-        lm = min(last / 3.0, QUIET.delta_init * scale, max(e ** 2, QUIET.lm_floor * scale))
-        assert delta == pytest.approx(max(lm, QUIET.delta_tiny * scale), rel=1e-12)
+        lm = max(e ** 2, QUIET.lm_floor * scale)
+        first = min(QUIET.delta_init * scale, max(e, 100 * QUIET.delta_tiny * scale))
+        near += lm < first
+        want = min(last / 3.0, lm) if lm < first else 0.0
+        assert delta == pytest.approx(max(want, QUIET.delta_tiny * scale), rel=1e-12)
+    assert near  # the rule was exercised
     tail = res.residual_history[-3:]
     assert tail[2] <= 10 * tail[1] ** 1.5  # superlinear at the end

@@ -298,7 +298,8 @@ def _direction(run, st, hv, delta_min=0.0):
     # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor, if that is smaller
     start = st.delta_last / 3.0
     if st.local:
-        start = min(start, first_shift, max(st.e_scaled ** 2, o.lm_floor * scale))
+        lm = max(st.e_scaled ** 2, o.lm_floor * scale)
+        start = min(start, lm) if lm < first_shift else 0.0
     delta = max(start, tiny, delta_min)
     while True:
         try:
