@@ -233,10 +233,9 @@ def test_watchdog_leaves_the_short_step_trap():
 
 def test_local_steps_after_a_shifted_step_near_a_solution_start_from_the_levenberg_marquardt_shift(monkeypatch):
     """From (0.5, -2) on the circle, every unshifted Newton matrix made singular (a zero pivot, as
-    pedaling's are near its solution), so every step needs a curvature shift: each local step (a
-    full step that halved |E|) then starts,
-    where |E|_inf^2 (above the floor) is below the first shift, from min(a third of the last shift,
-    |E|_inf^2), not from the unshifted matrix (which is singular on pedaling near its solution),
+    pedaling's are near its solution), so that every step needs a curvature shift: a local step (a
+    full step that halved |E|) then starts, where |E|_inf^2 (above the floor) is below the first
+    shift, from min(a third of the last shift, |E|_inf^2), not from the singular unshifted matrix,
     elsewhere unshifted; the run converges to the minimum with a superlinear rate."""
     from pinped.solvers import newton
 

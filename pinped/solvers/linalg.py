@@ -6,12 +6,12 @@ counts are the reliable ones (measured at a pedaling minimum, 4,572 unknowns: Su
 negative pivots too many at one shift and none at a neighbouring one; QDLDL agreed with dense
 eigenvalues), SuperLU the fast one on large banded matrices (below).
 
-``method="superlu"``: SuperLU in symmetric mode with diagonal pivoting only, on the
-reverse Cuthill-McKee order of the pattern (P K P^T = L D L^T: a banded LDL^T that skips the band's
-zeros); the signs of D are the inertia (Sylvester's law). It is the faster on pedaling's large
-banded Newton matrices: one factorization at 101 nodes (17,778 unknowns) takes about a third of
-QDLDL's time, at 201 nodes (35,378) about a tenth (QDLDL's AMD order fills L with 1.1 M and 3.1 M
-nonzeros); docs/method.md has the code that measures it and its figures.
+``method="superlu"``: SuperLU in symmetric mode with diagonal pivoting only (P K P^T = L D L^T,
+an LDL^T that skips zeros); the signs of D are the inertia (Sylvester's law). Its order P: the
+caller's (``order``: the transcription's node order, :meth:`~pinped.solvers.saddle.SaddleSystem.node_order`)
+where that one's envelope is no larger than the reverse Cuthill-McKee order's, else RCM. It is the
+faster on pedaling's large Newton matrices, whose QDLDL (AMD order) fills L with 1.1 M and 3.1 M
+nonzeros at 101 and 201 nodes; docs/method.md has the code that measures it and its figures.
 
 SuperLU leaves symmetric mode where a diagonal entry is zero or nearly so (a variable that enters
 the problem linearly); that matrix is then factorized by QDLDL.
@@ -125,8 +125,9 @@ class Factor:
 class SymmetricSolver:
     """Factorizes Newton matrices of one fixed pattern (given by their upper triangle, CSC).
 
-    ``pattern``: the structural pattern of the full matrix (for the RCM order and the bandwidths
-    reported in the summary)."""
+    ``pattern``: the structural pattern of the full matrix (for the orders and the bandwidths
+    reported in the summary); ``order``: (name, permutation), an order SuperLU may use instead of
+    RCM (module docstring); ``ordering``: the name of the order SuperLU uses ('rcm' or order's)."""
 
     def __init__(self, pattern, method="auto", order=None):
         if method not in METHODS:
