@@ -231,38 +231,33 @@ def test_watchdog_leaves_the_short_step_trap():
     assert not without.converged and without.residual_history[-1] > 1.0
 
 
-def test_local_steps_after_a_shifted_step_near_a_solution_start_from_the_levenberg_marquardt_shift(monkeypatch):
-    """From (0.5, -2) on the circle, every unshifted Newton matrix made singular (a zero pivot, as
-    pedaling's are near its solution), so that every step needs a curvature shift: a local step (a
-    full step that halved |E|) then starts, where |E|_inf^2 (above the floor) is below the first
-    shift, from min(a third of the last shift, |E|_inf^2), not from the singular unshifted matrix,
-    elsewhere unshifted; the run converges to the minimum with a superlinear rate."""
+@pytest.mark.parametrize("how", ["breakdown", "zero pivots"])
+def test_a_singular_unshifted_matrix_is_not_factorized_again(monkeypatch, how):
+    """A primal block whose unshifted Newton matrix is singular (simulated: every factorization
+    without a curvature shift breaks down, as SuperLU's does on pedaling at 101 and 201 nodes, or
+    reports zero pivots, as QDLDL's does at 26 and 51): after the first local step whose unshifted
+    trial failed, later local steps start shifted instead of repeating the failing factorization;
+    the run still converges to the circle's minimum."""
     from pinped.solvers import newton
+    from pinped.solvers.linalg import SingularMatrix
 
     real = newton._Run.factor
-    first_trials = []  # (local, last shift, |E|_inf scaled, scale, first trial's shift, iteration)
+    unshifted = []
 
-    def record(run, hv, st, mu, delta, numerical_delta=0.0):
-        if not first_trials or first_trials[-1][5] != st.k:
-            first_trials.append((st.local, st.delta_last, st.e_scaled, newton._scale(hv, run.S), delta, st.k))
+    def degenerate(run, hv, st, mu, delta, numerical_delta=0.0):
         F = real(run, hv, st, mu, delta, numerical_delta)
-        if numerical_delta:  # a degenerate primal block: the unshifted matrix has a zero pivot
+        if numerical_delta:  # the trial with only the tiny shift
+            unshifted.append(st.local)
+            if how == "breakdown":
+                raise SingularMatrix("simulated zero pivot")
             pos, neg, _ = F.inertia
             F.inertia = (pos - 1, neg, 1)
         return F
 
-    monkeypatch.setattr(newton._Run, "factor", record)
+    monkeypatch.setattr(newton._Run, "factor", degenerate)
     res = solve_newton(Circle(), np.array([0.5, -2.0]), options=QUIET)
     assert res.converged, res.status
     np.testing.assert_allclose(res.x, [-1.0, -1.0], atol=1e-9)
-    after_shift = [t for t in first_trials if t[0] and t[1] > QUIET.delta_tiny * t[3]]
-    near = 0  # local steps after a shift near the solution, where |E|^2 is below the first shift
-    for local, last, e, scale, delta, _ in after_shift:
-        lm = max(e ** 2, QUIET.lm_floor * scale)
-        first = min(QUIET.delta_init * scale, max(e, 100 * QUIET.delta_tiny * scale))
-        near += lm < first
-        want = min(last / 3.0, lm) if lm < first else 0.0
-        assert delta == pytest.approx(max(want, QUIET.delta_tiny * scale), rel=1e-12)
-    assert near  # the rule was exercised
-    tail = res.residual_history[-3:]
-    assert tail[2] <= 10 * tail[1] ** 1.5  # superlinear at the end
+    local_steps = sum(h["step"] == 1.0 for h in res.history[1:])
+    assert local_steps >= 4
+    assert unshifted == [False, True]  # the first step's trial and one local step's, no more

@@ -15,14 +15,15 @@ Each iteration (:func:`solve_newton`):
    block (IPOPT's rule, Waechter & Biegler 2006, sec. 3.1: a third of the last shift, grown x8; or,
    the first time, min(``delta_init``, |E|_inf), a Levenberg-Marquardt shift near a solution, grown
    x100); one factorization a trial. A step after a shifted one starts its trials from a third of
-   that shift, except in the local phase (the last step was a full step that halved |E|_inf):
-   there it starts unshifted, as IPOPT always does, or near a solution, where the
-   Levenberg-Marquardt shift max(|E|_inf^2, ``lm_floor``) is below the first shift, from the
-   smaller of that and a third of the last shift: |E|^2 keeps the rate quadratic where the reduced
-   Hessian is nearly singular (Yamashita & Fukushima 2001), as pedaling's is (its unshifted Newton
-   matrices have zero pivots or break down on one near the solution on every grid). A step after
-   an unshifted one starts unshifted. A step shorter than ``short_step`` is tried once more with a
-   100 x larger shift, and the longer of the two is kept.
+   that shift, except in the local phase (the last step was a full step that halved |E|_inf), which
+   starts unshifted, as IPOPT always does, until the unshifted matrix of a local step has been
+   singular (zero pivots, or a factorization that broke down on one): the run then takes its
+   primal block as degenerate (as IPOPT's perturbation handler does) and later local steps start
+   from a Levenberg-Marquardt shift, the smallest of a third of the last shift, |E|_inf and
+   max(|E|_inf^2, ``lm_floor``) (|E|^2 keeps the rate quadratic where the reduced Hessian is
+   nearly singular; Yamashita & Fukushima 2001), instead of repeating the factorization that
+   fails. A step shorter than ``short_step`` is tried once more with a 100 x larger shift, and
+   the longer of the two is kept.
 2. *Filter line search* (Waechter & Biegler 2006, sec. 2.3) on the pair (theta, f), theta the
    constraint violation |c|_1 + |min(0, G)|_1: a trial point is accepted when it reduces theta or
    f enough against the current point, is not dominated by the filter and its theta is below
@@ -118,8 +119,8 @@ class NewtonOptions:
     zero (a variable that enters linearly); the solves refine it away. Measured on simplified
     pedaling at its solution: the factorization fails at 0 and works from 1e-16 up, and the reduced
     Hessian's smallest eigenvalue is 6e-8, so 1e-14 perturbs the step by a relative 1e-7 there.
-    lm_floor: smallest Levenberg-Marquardt shift of a local step near a solution (module
-    docstring, 1). Measured on pedaling at 201 nodes near its solution: SuperLU and QDLDL
+    lm_floor: smallest Levenberg-Marquardt shift of a local step on a degenerate primal block
+    (module docstring, 1). Measured on pedaling at 201 nodes near its solution: SuperLU and QDLDL
     break down on a zero pivot at relative shifts up to 1e-11 and factorize from 1e-10 up.
     check_shift: the primal shift of the final inertia check: reduced-Hessian eigenvalues above
     -check_shift x scale count as non-negative.
@@ -214,6 +215,7 @@ class _Run:
         self.S = SaddleSystem(nlp, o.r_u if r_u is None else r_u)
         self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver, self.S.node_order())
         self.filter = []  # (theta, f) pairs no accepted point may be dominated by
+        self.degenerate = False  # an unshifted Newton matrix of a local step was singular
         self.theta_max = self.theta_min = None
         self.history = []
         self.timing = dict(assembly=0.0, factorization=0.0, solve=0.0)
@@ -295,24 +297,26 @@ def _direction(run, st, hv, delta_min=0.0):
     # singular; Yamashita & Fukushima 2001)
     first_shift = min(o.delta_init * scale, max(st.e_scaled, 100 * tiny))
     # after a shifted step, start from a third of it (IPOPT starts from 0 every time: each trial
-    # costs a factorization); in the local phase (the last full step halved |E|) unshifted, or near
-    # a solution from Levenberg-Marquardt's |E|^2 above the floor (Yamashita & Fukushima 2001)
-    start = st.delta_last / 3.0
-    if st.local:
-        lm = max(st.e_scaled ** 2, o.lm_floor * scale)
-        start = min(start, lm) if lm < first_shift else 0.0
-    delta = max(start, tiny, delta_min)
+    # costs a factorization); a local step (the last full step halved |E|) starts unshifted, unless
+    # the run found the unshifted matrix of a local step singular or with zero pivots: then from
+    # the smaller of a third of the last shift and |E|^2 (module docstring, 1)
+    local_shift = 0.0
+    if run.degenerate:  # Levenberg-Marquardt's |E|^2 (Yamashita & Fukushima 2001), above the floor
+        local_shift = min(st.delta_last / 3.0, first_shift, max(st.e_scaled ** 2, o.lm_floor * scale))
+    delta = max(st.delta_last / 3.0 if st.delta_last and not st.local else local_shift, tiny, delta_min)
     while True:
         try:
             F = run.factor(hv, st, o.mu_min, delta, numerical_delta=delta if delta <= tiny else 0.0)
             if F.inertia == want or (o.globalization == "none" and F.inertia[2] == 0):
                 return F, run.solve(F, -st.E), delta, tiny
             why = f"inertia {F.inertia}, not {want}"
+            singular = F.inertia[2] > 0  # zero pivots
         except SingularMatrix as err:
-            why = err
+            why, singular = err, True
+        run.degenerate |= singular and st.local and st.delta_last > 0 and delta <= tiny
         if o.globalization == "none":
             raise SingularMatrix(why)
-        if delta < min(st.delta_last / 3.0, first_shift):  # a local step's first trial failed:
+        if delta < min(st.delta_last / 3.0, first_shift):  # a local step's unshifted trial failed:
             delta = min(st.delta_last / 3.0, first_shift)  # the last shift, at most the |E|-tied one
         elif st.delta_last <= tiny:  # no curvature shift before: a first trial tied to |E|, then x100
             delta = first_shift if delta <= tiny else 100.0 * delta
