@@ -418,7 +418,8 @@ def _final_check(run, st, hv):
     fails), counted again by QDLDL, whose count decides: measured at the linear-activation pedaling
     cycle (26 nodes), whose dense reduced Hessian is positive definite (smallest eigenvalue 5e-8),
     symmetric-mode SuperLU counted two negative pivots too many, QDLDL the dense count. (QDLDL for
-    every check would cost 1.8 s at 201 pedaling nodes, against 0.2 s for SuperLU.)"""
+    every check would cost about 1.2 s at 201 pedaling nodes, against about 0.07 s for SuperLU:
+    docs/method.md.)"""
     S = run.S
     U = S.matrix(hv, st.ev, S.active(st.X, st.ev), run.o.mu_min, run.o.check_shift * _scale(hv, S))
     want_negative = S.m + S.p
