@@ -214,11 +214,10 @@ def test_node_order_keeps_nodes_together_and_factorizes_exactly():
     import scipy.sparse as sp
 
     from pinped.problems.pedaling import build
+    from pinped.problems.pedaling_guess import kinematic_pedaling_guess
     from pinped.solvers.linalg import SymmetricSolver, envelope, rcm_permutation
     from pinped.solvers.saddle import SaddleSystem
     from pinped.transcription import Transcription
-
-    from pinped.problems.pedaling_guess import kinematic_pedaling_guess
 
     problem = build(nodes=11, periodic=True, cycles=1)
     nlp = Transcription(problem)
@@ -233,7 +232,7 @@ def test_node_order_keeps_nodes_together_and_factorizes_exactly():
     U = S.matrix(nlp.hessian(x, rng.normal(size=S.m), 1.0), ev, rng.random(S.p) < 0.3, mu=1e-3, delta=50.0)
     K = (U + sp.triu(U, 1).T).toarray()
     w = np.linalg.eigvalsh(K)
-    lin = SymmetricSolver(S.pattern(), "superlu", S.node_order())
+    lin = SymmetricSolver(S.pattern(), "superlu", S.node_order)
     assert lin.ordering == "node"
     F = lin.factor(U)
     assert F.inertia == (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
@@ -241,4 +240,4 @@ def test_node_order_keeps_nodes_together_and_factorizes_exactly():
     assert np.max(np.abs(K @ F.solve(r) - r)) < 1e-10 * np.max(np.abs(r))
     scrambled = rng.permutation(S.N)
     assert envelope(S.pattern(), scrambled) > envelope(S.pattern(), rcm_permutation(S.pattern()))
-    assert SymmetricSolver(S.pattern(), "superlu", ("scrambled", scrambled)).ordering == "rcm"
+    assert SymmetricSolver(S.pattern(), "superlu", lambda: ("scrambled", scrambled)).ordering == "rcm"

@@ -8,7 +8,7 @@ eigenvalues), SuperLU the fast one on large banded matrices (below).
 
 ``method="superlu"``: SuperLU in symmetric mode with diagonal pivoting only (P K P^T = L D L^T,
 an LDL^T that skips zeros); the signs of D are the inertia (Sylvester's law). Its order P: the
-caller's (``order``: the transcription's node order, :meth:`~pinped.solvers.saddle.SaddleSystem.node_order`)
+caller's (``order``: e.g. the transcription's node order, :meth:`~pinped.solvers.saddle.SaddleSystem.node_order`)
 where that one's envelope is no larger than the reverse Cuthill-McKee order's, else RCM. It is the
 faster on pedaling's large Newton matrices, whose QDLDL (AMD order) fills L with 1.1 M and 3.1 M
 nonzeros at 101 and 201 nodes; docs/method.md has the code that measures it and its figures.
@@ -126,8 +126,9 @@ class SymmetricSolver:
     """Factorizes Newton matrices of one fixed pattern (given by their upper triangle, CSC).
 
     ``pattern``: the structural pattern of the full matrix (for the orders and the bandwidths
-    reported in the summary); ``order``: (name, permutation), an order SuperLU may use instead of
-    RCM (module docstring); ``ordering``: the name of the order SuperLU uses ('rcm' or order's)."""
+    reported in the summary); ``order``: a function returning (name, permutation) or None, an order
+    SuperLU may use instead of RCM (module docstring), called only where SuperLU factorizes;
+    ``ordering``: the name of the order SuperLU uses ('rcm' or order's)."""
 
     def __init__(self, pattern, method="auto", order=None):
         if method not in METHODS:
@@ -138,12 +139,13 @@ class SymmetricSolver:
         rcm = rcm_permutation(pattern)
         self.bandwidth_natural = bandwidth(pattern)
         self.bandwidth_rcm = bandwidth(sp.csr_matrix(pattern)[rcm][:, rcm])
-        # SuperLU's order: ``order`` = (name, permutation), e.g. the NLP's node order, where its
+        # SuperLU's order: ``order()`` = (name, permutation), e.g. the NLP's node order, where its
         # envelope is no larger than RCM's (the fill of an LDL^T without pivoting lies within the
         # envelope); else, and for the banded LU, whose cost is the bandwidth, RCM
-        use = method == "superlu" and order is not None and envelope(pattern, order[1]) <= envelope(pattern, rcm)
-        self.ordering = order[0] if use else "rcm"
-        self.perm = np.asarray(order[1]) if use else rcm
+        given = order() if method == "superlu" and order is not None else None
+        use = given is not None and envelope(pattern, given[1]) <= envelope(pattern, rcm)
+        self.ordering = given[0] if use else "rcm"
+        self.perm = np.asarray(given[1]) if use else rcm
         self._qdldl = None
         self._permuted = None  # (indices, indptr, source, U.nnz): P K P^T's CSC gathered from U's values
 

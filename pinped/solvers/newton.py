@@ -213,7 +213,7 @@ class _Run:
         self.units = units
         self.t0 = time.perf_counter()
         self.S = SaddleSystem(nlp, o.r_u if r_u is None else r_u)
-        self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver, self.S.node_order())
+        self.lin = SymmetricSolver(self.S.pattern(), o.linear_solver, self.S.node_order)
         self.filter = []  # (theta, f) pairs no accepted point may be dominated by
         self.degenerate = False  # an unshifted Newton matrix of a local step was singular
         self.theta_max = self.theta_min = None

@@ -133,12 +133,13 @@ class SaddleSystem:
 
     def node_order(self):
         """('node', permutation of 0..N-1): a symmetric ordering of the Newton matrix that keeps the
-        unknowns of each collocation node together; None when the NLP has no node structure (``N``,
-        ``nw`` and ``m_nodes`` of a transcription). Node by node: the node's bound rows, its variables, its
-        constraint rows, then the rows that end there (defects of the interval before it; boundary
-        and link rows at their last node). Unknowns on no node (global variables, rows of those
-        only) come last. On pedaling's Newton matrices SuperLU factorizes in it in about 0.6 x the
-        time of the reverse Cuthill-McKee order, with a smaller residual (docs/method.md)."""
+        unknowns of each collocation node together; None when the NLP has no node structure
+        (``N``, ``nw`` and ``m_nodes`` of a transcription). Node by node: the node's bound rows, its
+        variables, its constraint rows, then the rows that end there (defects of the interval
+        before it; boundary and link rows at their last node). Unknowns on no node (global
+        variables, rows of those only) come last. On pedaling's Newton matrices at 101 and 201
+        nodes SuperLU factorizes in it in 0.35-0.4 x the time of the reverse Cuthill-McKee order
+        (docs/method.md), with smaller residuals before refinement."""
         base = getattr(self.nlp, "inner", self.nlp)
         N, nw, m_nodes = (getattr(base, a, None) for a in ("N", "nw", "m_nodes"))
         if not (N and nw and m_nodes is not None) or N < 3:
